@@ -18,6 +18,17 @@ def _mmseg_scope():
     init_default_scope('mmseg')
 
 
+@pytest.fixture(scope='session')
+def driving_batch():
+    """:func:`skge_mm.testing.fake_driving_batch`, the shared fake batch.
+
+    Call it: ``driving_batch(batch_size=2, size=256, seed=0, with_gt=True,
+    with_lidar=False)`` returns a ``pseudo_collate``-style batch.
+    """
+    from skge_mm.testing import fake_driving_batch
+    return fake_driving_batch
+
+
 def _shared(sub: str) -> Path:
     path = SHARED_DATA / sub
     if not path.is_dir():

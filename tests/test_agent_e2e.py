@@ -47,7 +47,7 @@ class AgentStandInDriver(BaseModel):
 
     def forward(self, inputs: Dict[str, torch.Tensor],
                 data_samples: Optional[List[DrivingDataSample]] = None,
-                mode: str = 'predict', targets=None):
+                mode: str = 'predict'):
         if mode != 'predict':
             raise RuntimeError(f'AgentStandInDriver: mode {mode!r}')
         self.last_inputs = inputs
@@ -113,7 +113,7 @@ def reference_items(carla_sample_root):
         type='CarlaTransFuserDataset', data_root=str(carla_sample_root),
         routes=['Town10_tiny'], modalities=('rgb', 'depth'),
         pipeline=[dict(type='LoadCarlaRGB'), dict(type='LoadCarlaDepth'),
-                  dict(type='CenterCrop256'), dict(type='PackDrivingInputs')]))
+                  dict(type='CarlaCenterCrop'), dict(type='PackDrivingInputs')]))
     return {frame: dataset[frame - 1] for frame in FRAMES}
 
 

@@ -8,13 +8,15 @@ import torch
 from mmengine.config import Config
 from mmseg.registry import DATASETS
 
+from skge_mm.structures import stack_driving_targets
+
 REPO = Path(__file__).resolve().parents[1]
 ROUTE = 'routes_town10_tiny_02_06_08_04_40'
 FULL_PIPELINE = [
     dict(type='LoadCarlaRGB'), dict(type='LoadCarlaDepth'),
     dict(type='LoadCarlaSemantic'), dict(type='LoadCarlaLidar'),
-    dict(type='LidarToHistogram'), dict(type='CenterCrop256'),
-    dict(type='SegTagsToOneHot'), dict(type='PackDrivingInputs')]
+    dict(type='LidarToHistogram'), dict(type='CarlaCenterCrop'),
+    dict(type='PackDrivingInputs')]
 
 
 @pytest.fixture(autouse=True)
@@ -31,7 +33,10 @@ def real_dataset(carla_sample_root):
 
 
 def _x13_reference(route_dir: Path, frame: int):
-    """x13's own formulas, written out independently (x13 spec §1.5)."""
+    """x13's own formulas, written out independently.
+
+    See docs/data.md#ego-frame.
+    """
     def load(k):
         return json.loads((route_dir / 'measurements' / f'{k:04d}.json')
                           .read_text())
@@ -41,8 +46,8 @@ def _x13_reference(route_dir: Path, frame: int):
 
     def rot(a):
         return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-    wps = [rot(np.pi / 2 - theta) @ (p_e - np.array([load(k)['x'],
-                                                      load(k)['y']]))
+    wps = [rot(np.pi / 2 - theta) @
+           (p_e - np.array([load(k)['x'], load(k)['y']]))
            for k in range(frame + 1, frame + 4)]
     cmd = np.array([cur['x_command'], cur['y_command']])
     tp = rot(np.pi / 2 + theta).T @ (cmd - p_e)
@@ -61,7 +66,9 @@ def test_real_route_samples_shapes_and_dtypes(real_dataset):
         assert inputs['lidar'].shape == (2, 256, 256)
         assert sample.gt_seg.shape == (256, 256)
         assert sample.gt_seg.dtype == torch.int64
-        assert sample.gt_seg_onehot.shape == (23, 256, 256)
+        assert 'gt_seg_onehot' not in sample  # gt_seg is the only seg GT
+        assert stack_driving_targets([sample])['seg'].shape == (
+            1, 23, 256, 256)
         assert sample.gt_waypoints.shape == (3, 2)
         assert sample.target_point.shape == (2,)
         assert sample.frame == idx + 1 and sample.route == ROUTE
@@ -79,12 +86,14 @@ def test_real_route_depth_and_tags(real_dataset):
     assert 1.0 < float(depth.min()) and float(depth.max()) <= 1000.0
     tags = set(out['data_samples'].gt_seg.unique().tolist())
     assert {1, 7, 13} <= tags and max(tags) <= 27  # building, road, sky
-    onehot = out['data_samples'].gt_seg_onehot
+    onehot = stack_driving_targets([out['data_samples']])['seg'][0]
     assert int(onehot.sum()) == int((out['data_samples'].gt_seg < 23).sum())
+    assert ((onehot.sum(0) == 1) == (out['data_samples'].gt_seg < 23)).all()
 
 
 def test_real_route_depth_decoding_matches_formula(carla_sample_root):
     import cv2
+
     from skge_mm.datasets.carla_io import read_depth
     path = carla_sample_root / 'Town10_tiny' / ROUTE / 'depth_front/0010.png'
     bgr = cv2.imread(str(path)).astype(np.float64)  # x13 reads BGR

@@ -1,17 +1,24 @@
 """SKGEDriver: loss, predict and tensor modes, train_step, encoders, size."""
 import copy
+from pathlib import Path
 
 import pytest
 import torch
 import torchvision
-from mmengine.dataset import pseudo_collate
+from mmengine.config import Config
+from mmengine.evaluator import Evaluator
 from mmengine.optim import OptimWrapper
 from mmseg.registry import MODELS
 
 from skge_mm.models.segmentors import TASKS, TENSOR_OUTPUTS
-from skge_mm.structures import DrivingDataSample
+from skge_mm.structures import stack_driving_targets
+from skge_mm.testing import fake_driving_batch
 
 SIZE = 64  # tiny input; the SDC grid shrinks with it
+#: the 7 task losses as configs/_base_/models/x13.py declares them
+X13_LOSSES = Config.fromfile(
+    str(Path(__file__).resolve().parents[1] /
+        'configs/_base_/models/x13.py')).model.losses.to_dict()
 
 X13_CFG = dict(
     type='SKGEDriver',
@@ -23,6 +30,7 @@ X13_CFG = dict(
     seg_decoder=dict(type='UNetSegDecoder', channels=(40, 32, 48, 136)),
     sdc=dict(type='SDCBEV', mode='x13'),
     head=dict(type='MultiTaskDrivingHead'),
+    losses=X13_LOSSES,
     data_preprocessor=dict(type='DrivingDataPreprocessor', normalize='x13'))
 
 
@@ -33,27 +41,9 @@ def tiny_cfg(**overrides):
     return cfg
 
 
-def make_item(seed: int, size: int = SIZE) -> dict:
-    """One dataset item in the team's data contract."""
-    gen = torch.Generator().manual_seed(seed)
-    sample = DrivingDataSample(metainfo=dict(route='r', town='T', frame=seed,
-                                             paths={}))
-    sample.set_data(dict(
-        gt_seg=torch.randint(0, 28, (size, size), generator=gen),
-        gt_waypoints=torch.randn(3, 2, generator=gen),
-        target_point=torch.randn(2, generator=gen) * 10,
-        speed=3.5, gt_steer=-0.2, gt_throttle=0.5, gt_brake=0.0,
-        gt_red_light=1.0, gt_stop_sign=0.0, command=4))
-    return dict(
-        inputs=dict(rgb=torch.randint(0, 256, (3, size, size),
-                                      dtype=torch.uint8, generator=gen),
-                    depth=torch.rand(1, size, size, generator=gen) * 20),
-        data_samples=sample)
-
-
 @pytest.fixture(scope='module')
-def batch():
-    return pseudo_collate([make_item(0), make_item(1)])
+def batch(driving_batch):
+    return driving_batch(batch_size=2, size=SIZE, seed=0)
 
 
 @pytest.fixture(scope='module')
@@ -64,6 +54,7 @@ def model():
 
 def test_loss_mode_keys_weights_and_total(model, batch):
     data = model.data_preprocessor(batch, True)
+    assert set(data) == {'inputs', 'data_samples'}  # mmengine's contract
     losses = model(**data, mode='loss')
     assert [k for k in losses if 'loss' in k] == [f'loss_{t}' for t in TASKS]
     assert [k for k in losses if 'loss' not in k] == [
@@ -76,6 +67,48 @@ def test_loss_mode_keys_weights_and_total(model, batch):
     expected = sum(losses[f'loss_{t}'] for t in TASKS)
     assert torch.allclose(total, expected)
     assert 'task_weights' in dict(model.named_buffers())
+    # the losses are the declared modules on the stacked ground truth
+    # (eval: no dropout / stochastic depth between the two forwards)
+    model.eval()
+    with torch.no_grad():
+        losses = model(**data, mode='loss')
+        out = model(data['inputs'], mode='tensor')
+    model.train()
+    targets = stack_driving_targets(data['data_samples'])
+    assert torch.equal(losses['raw_seg'],
+                       model.losses['seg'](out['seg'], targets['seg']))
+    assert torch.equal(losses['raw_tl'], model.losses['tl'](
+        out['red_light'], targets['red_light']))
+
+
+def test_losses_are_required_per_task():
+    losses = dict(X13_LOSSES)
+    del losses['brake']
+    with pytest.raises(ValueError, match="no config for tasks \\['brake'\\]"):
+        MODELS.build(tiny_cfg(losses=losses))
+    with pytest.raises(ValueError, match="no config for tasks"):
+        MODELS.build(tiny_cfg(losses=None))
+    with pytest.raises(ValueError, match="unknown tasks \\['depth'\\]"):
+        MODELS.build(tiny_cfg(losses=dict(X13_LOSSES, depth=X13_LOSSES['wp'])))
+
+
+def test_loss_balancer_is_built_by_the_model():
+    torch.manual_seed(0)
+    model = MODELS.build(tiny_cfg(loss_balancer=dict(
+        type='MGNBalancer', mode='gradnorm', alpha=2.0, shared_params=None)))
+    balancer = model.loss_balancer
+    assert type(balancer).__name__ == 'MGNBalancer'
+    assert balancer.tasks == TASKS and balancer.mode == 'gradnorm'
+    assert balancer.shared_params == model.shared_param_names
+    shared = balancer.shared_tensors(model)
+    assert shared['seg'] is model.get_parameter(
+        'rgb_encoder.backbone.features.8.0.weight')
+    assert shared['wp'] is model.head.fusion.conv.weight
+    with pytest.raises(KeyError, match="'head.nope' is not a parameter"):
+        MODELS.build(tiny_cfg(loss_balancer=dict(
+            type='MGNBalancer', shared_params=dict(rgb='head.nope',
+                                                   fusion='head.nope'))))
+    assert MODELS.build(tiny_cfg()).loss_balancer is None
 
 
 def test_tensor_mode_uses_own_seg_for_the_sdc(model, batch):
@@ -100,6 +133,27 @@ def test_predict_and_val_test_steps_keep_gt(model, batch):
         for key in ('steer', 'throttle', 'brake', 'red_light', 'stop_sign'):
             assert sample.get(f'pred_{key}').dim() == 0
         assert sample.gt_seg.shape == (SIZE, SIZE) and sample.frame == 0
+        assert set(sample.task_losses) == set(TASKS)
+
+
+def test_predict_attaches_the_loss_modes_unweighted_losses(model, batch):
+    """val_total_loss is the sum of the loss mode's raw_<task>."""
+    model.eval()
+    with torch.no_grad():
+        data = model.data_preprocessor(batch, False)
+        raw = model(**data, mode='loss')
+        results = model.val_step(batch)
+        no_gt = model.val_step(fake_driving_batch(2, SIZE, with_gt=False))
+    model.train()
+    for task in TASKS:
+        for sample in results:
+            assert torch.equal(sample.task_losses[task], raw[f'raw_{task}'])
+    assert all('task_losses' not in s for s in no_gt)
+    evaluator = Evaluator(dict(type='DrivingMetric'))
+    evaluator.process(results)
+    metrics = evaluator.evaluate(2)
+    assert metrics['driving/val_total_loss'] == pytest.approx(
+        float(sum(raw[f'raw_{t}'] for t in TASKS)), rel=1e-6)
 
 
 def test_train_step_changes_parameters(batch):
@@ -169,7 +223,7 @@ def test_tensor_forward_exports(model, batch):
 
 
 def expected_x13_parameters() -> dict:
-    """x13 sizes from layer shapes (x13 spec §4.8)."""
+    """x13 sizes from layer shapes (docs/models.md#parameter-counts)."""
     def conv_bn(cin, cout):  # 3x3 conv with bias + BatchNorm
         return cin * cout * 9 + cout + 2 * cout
 
@@ -200,7 +254,7 @@ def test_x13_parameter_count():
     assert total == pytest.approx(20.99e6, abs=0.01e6)
 
 
-def test_preprocessor_normalisation_and_targets(batch):
+def test_preprocessor_normalisation_and_targets(model, batch):
     pre = dict(type='DrivingDataPreprocessor')
     rgb = batch['inputs']['rgb'][0].float()
     mean = torch.tensor([0.485, 0.456, 0.406]).view(3, 1, 1)
@@ -210,15 +264,38 @@ def test_preprocessor_normalisation_and_targets(batch):
         out = MODELS.build(dict(pre, normalize=mode))(batch)
         assert torch.allclose(out['inputs']['rgb'][0], expected, atol=1e-5)
     out = MODELS.build(pre)(batch)
-    targets, tags = out['targets'], batch['data_samples'][0].gt_seg
+    assert set(out) == {'inputs', 'data_samples'}
+    samples = batch['data_samples']
+    assert out['inputs']['speed'].tolist() == pytest.approx(
+        [s.speed for s in samples])
+    assert torch.equal(out['inputs']['target_point'],
+                       torch.stack([s.target_point for s in samples]))
+    # the model stacks the ground truth from the data samples
+    targets = model.targets(samples, torch.device('cpu'))
+    tags = samples[0].gt_seg
     assert targets['seg'].shape == (2, 23, SIZE, SIZE)
+    assert targets['seg'].dtype == torch.float32
     assert (targets['seg'][0].sum(0) == (tags < 23).float()).all()
-    assert torch.allclose(out['inputs']['speed'], torch.tensor([3.5, 3.5]))
-    assert targets['red_light'].tolist() == [1.0, 1.0]
-    broken = pseudo_collate([make_item(2)])
+    assert (tags >= 23).any()  # the all-zero rule was exercised
+    assert targets['red_light'].tolist() == [s.gt_red_light for s in samples]
+    assert targets['waypoints'].shape == (2, 3, 2)
+    mapped = MODELS.build(tiny_cfg(seg_map_extra=True)).targets(
+        samples, torch.device('cpu'))
+    assert (mapped['seg'][0].sum(0) == 1).all()  # every tag has a class
+    assert (mapped['seg'][0][18] >= targets['seg'][0][18]).all()
+    broken = fake_driving_batch(1, SIZE, seed=2)
     del broken['data_samples'][0].gt_steer
-    with pytest.raises(KeyError, match="frame 2 has no field 'gt_steer'"):
-        MODELS.build(pre)(broken)
+    with pytest.raises(KeyError, match="SKGEDriver: data sample of route "
+                       "fake_route_2 frame 0 has no field 'gt_steer'"):
+        model(**model.data_preprocessor(broken, True), mode='loss')
+    no_speed = fake_driving_batch(1, SIZE, seed=2)
+    del no_speed['data_samples'][0].speed
+    with pytest.raises(KeyError, match="DrivingDataPreprocessor: data sample "
+                       "of route fake_route_2 frame 0 has no field 'speed'"):
+        MODELS.build(pre)(no_speed)
+    with pytest.raises(ValueError, match='hold no ground truth'):
+        model(**model.data_preprocessor(
+            fake_driving_batch(1, SIZE, with_gt=False), True), mode='loss')
 
 
 def test_skge_swin_with_stage_skip_neck_plugs_in(batch):

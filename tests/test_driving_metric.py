@@ -1,12 +1,38 @@
 """DrivingMetric against hand-computed values."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from mmengine.config import Config
 from mmengine.evaluator import Evaluator
+from mmseg.registry import MODELS
 
-from skge_mm.structures import DrivingDataSample
+from skge_mm.models.segmentors import driving_task_losses
+from skge_mm.structures import DrivingDataSample, stack_driving_targets
+
+X13_MODEL = (Path(__file__).resolve().parents[1] /
+             'configs/_base_/models/x13.py')
+#: sample field → tensor-mode output name
+_PRED_KEYS = dict(pred_seg='seg', pred_waypoints='waypoints',
+                  pred_steer='steer', pred_throttle='throttle',
+                  pred_brake='brake', pred_red_light='red_light',
+                  pred_stop_sign='stop_sign')
+
+
+def _with_task_losses(samples, map_extra=False):
+    """Add what SKGEDriver's predict mode adds: the batch's task losses,
+    by the loss modules configs/_base_/models/x13.py declares."""
+    losses = {task: MODELS.build(cfg) for task, cfg in
+              Config.fromfile(str(X13_MODEL)).model.losses.items()}
+    preds = {out: torch.stack([s.get(field) for s in samples])
+             for field, out in _PRED_KEYS.items()}
+    batch = driving_task_losses(
+        losses, preds, stack_driving_targets(samples, map_extra))
+    for sample in samples:
+        sample.task_losses = batch
+    return samples
 
 
 def _sample(tags, seg_probs, wp, steer, thr, brk, tl, ss, gt):
@@ -45,7 +71,7 @@ def test_driving_metric_hand_computed():
                 wp=GT['wp'], steer=0.0, thr=0.5, brk=0.0, tl=1.0, ss=0.0,
                 gt=GT)
     evaluator = Evaluator(dict(type='DrivingMetric'))
-    evaluator.process([a, b])  # one loader batch of two samples
+    evaluator.process(_with_task_losses([a, b]))  # one loader batch of two
     m = evaluator.evaluate(2)
     # A: positives pred {7@00, 8@01, 1@10, 7@11}; GT {7@00, 8@01, 7@10}
     # inter = 2, union = 5 -> 0.4 ; B: 1.0
@@ -78,6 +104,51 @@ def test_driving_metric_hand_computed():
     assert m['driving/val_loss_seg'] == pytest.approx(seg_loss, rel=1e-5)
     assert m['driving/val_total_loss'] == pytest.approx(seg_loss + l1,
                                                         rel=1e-5)
+
+
+def test_val_losses_are_averaged_over_loader_batches():
+    """Per batch as in training, then the mean over batches."""
+    a = _sample([[7, 8]], _probs([[7, 1]]), wp=[[0, -1.5], [0, -2], [0, -3]],
+                steer=0.1, thr=0.5, brk=0.0, tl=1.0, ss=0.0, gt=GT)
+    b = _sample([[7, 7]], _probs([[7, 7]]), wp=GT['wp'], steer=0.3, thr=0.5,
+                brk=1.0, tl=1.0, ss=0.0, gt=GT)
+    c = _sample([[8, 8]], _probs([[8, 7]]), wp=GT['wp'], steer=-0.2,
+                thr=0.1, brk=0.0, tl=0.0, ss=1.0, gt=GT)
+    evaluator = Evaluator(dict(type='DrivingMetric'))
+    first, second = _with_task_losses([a, b]), _with_task_losses([c])
+    evaluator.process(first)
+    evaluator.process(second)
+    m = evaluator.evaluate(3)
+    for task in ('seg', 'wp', 'steer', 'throttle', 'brake', 'tl', 'ss'):
+        expected = (float(first[0].task_losses[task]) +
+                    float(second[0].task_losses[task])) / 2
+        assert m[f'driving/val_loss_{task}'] == pytest.approx(expected)
+    # hand values: steer |0.1| and |0.3| -> 0.2 ; |-0.2| -> 0.2 ; mean 0.2
+    assert m['driving/val_loss_steer'] == pytest.approx(0.2)
+    # brake 0.5 then 0 ; tl 0 then 1 ; ss 0 then 1
+    assert m['driving/val_loss_brake'] == pytest.approx(0.25)
+    assert m['driving/val_loss_tl'] == pytest.approx(0.5)
+    assert m['driving/val_total_loss'] == pytest.approx(sum(
+        m[f'driving/val_loss_{t}']
+        for t in ('seg', 'wp', 'steer', 'throttle', 'brake', 'tl', 'ss')))
+
+
+def test_without_task_losses_only_the_val_losses_are_missing():
+    s = _sample([[7]], _probs([[7]]), wp=GT['wp'], steer=0, thr=0.5, brk=0,
+                tl=1, ss=0, gt=GT)
+    evaluator = Evaluator(dict(type='DrivingMetric'))
+    evaluator.process([s])
+    m = evaluator.evaluate(1)
+    assert m['driving/iou'] == 1.0 and m['driving/total_metric'] == 0.0
+    assert not any(k.startswith('driving/val_') for k in m)
+    # a batch with the losses on only some samples is an error
+    t = _sample([[7]], _probs([[7]]), wp=GT['wp'], steer=0, thr=0.5, brk=0,
+                tl=1, ss=0, gt=GT)
+    t.set_metainfo(dict(route='r', frame=3))
+    mixed = Evaluator(dict(type='DrivingMetric'))
+    with pytest.raises(KeyError, match="route r frame 3 has no field "
+                       "'task_losses'"):
+        mixed.process(_with_task_losses([s]) + [t])
 
 
 def test_x13_flag_accuracy_goes_negative_like_x13():

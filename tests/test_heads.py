@@ -12,7 +12,8 @@ def feats(channels, sizes, batch=2):
 
 def test_unet_decoder_x13_layout():
     dec = MODELS.build(dict(type='UNetSegDecoder'))  # x13 B3 defaults
-    # x13 spec §4.2: conv3 1672→136, conv2 184→48, conv1 80→32, conv0 56→40
+    # docs/models.md#architecture: conv3 1672→136, conv2 184→48,
+    # conv1 80→32, conv0 56→40
     first_convs = [block[0][0] for block in dec.blocks]
     assert [(c.in_channels, c.out_channels) for c in first_convs] == [
         (56, 40), (80, 32), (184, 48), (1672, 136)]
@@ -116,7 +117,8 @@ def test_multitask_head_x13_shapes_and_parameter_names():
         assert out[key].shape == (2, )
     params = dict(head.named_parameters())
     assert params[head.fusion_conv_weight].shape == (384, 2816, 1, 1)
-    # x13 spec §4.8: necks 1.17 M (1 171 048), the rest about 0.04 M
+    # docs/models.md#parameter-counts: necks 1.17 M (1 171 048), the rest
+    # about 0.04 M
     assert sum(p.numel() for p in head.fusion.parameters()) == 1171048
     rest = sum(p.numel() for n, p in head.named_parameters()
                if not n.startswith(('fusion.', 'waypoint.gru.')))

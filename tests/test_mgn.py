@@ -2,50 +2,18 @@
 import numpy as np
 import pytest
 import torch
-from mmengine.model import BaseModel
+from dist_train_probe import C0, W0, TwoTaskInputs, U, X
 from mmengine.runner import Runner
 from mmseg.registry import MODELS
 from torch import nn
-from torch.utils.data import Dataset
 
-from skge_mm.engine import BalancedTrainStep, MGNBalancer
-
-X = np.array([[1.0, 2.0], [3.0, -1.0]])  # batch 1 (first), batch 2 (last)
-W0 = np.array([[0.5, -0.2], [0.1, 0.3]])
-U = {'a': np.array([1.0, 2.0]), 'b': np.array([-0.5, 1.5])}
-C0 = 10.0  # keeps both losses positive
+from skge_mm.engine import MGNBalancer
 
 
-class _Inputs(Dataset):
-    def __len__(self):
-        return len(X)
-
-    def __getitem__(self, i):
-        return dict(inputs=torch.tensor(X[i], dtype=torch.float32))
-
-
-@MODELS.register_module(force=True)
-class _TwoTaskToy(BalancedTrainStep, BaseModel):
-    """L_t = (W x) . u_t + C0: linear in W, so dL_t/dW = u_t x^T."""
-
-    tasks = ('a', 'b')
-    shared_param_names = dict(shared='shared.weight')
-
-    def __init__(self):
-        super().__init__()
-        self.shared = nn.Linear(2, 2, bias=False)
-        with torch.no_grad():
-            self.shared.weight.copy_(torch.tensor(W0))
-        self.register_buffer('task_weights', torch.ones(2))
-
-    def forward(self, inputs, data_samples=None, mode='loss'):
-        y = self.shared(torch.stack(inputs))
-        raw = {t: (y @ torch.tensor(U[t], dtype=torch.float32)).mean() + C0
-               for t in self.tasks}
-        out = {f'loss_{t}': self.task_weights[i] * raw[t]
-               for i, t in enumerate(self.tasks)}
-        out.update({f'raw_{t}': raw[t] for t in self.tasks})
-        return out
+def _toy(mode='x13', weight_lr=0.01):
+    """The toy (tests/dist_train_probe.py) with its MGN balancer."""
+    return dict(type='TwoTaskToy', loss_balancer=dict(
+        type='MGNBalancer', mode=mode, weight_lr=weight_lr))
 
 
 def _loss(t, x):
@@ -54,33 +22,31 @@ def _loss(t, x):
 
 def _run(tmp_path, mode, weight_lr=0.01):
     runner = Runner(
-        model=dict(type='_TwoTaskToy'),
+        model=_toy(mode, weight_lr),
         work_dir=str(tmp_path),
         experiment_name=f'mgn_{mode}_{id(tmp_path)}',
         train_dataloader=dict(
-            dataset=_Inputs(), batch_size=1, num_workers=0,
+            dataset=TwoTaskInputs(), batch_size=1, num_workers=0,
             sampler=dict(type='DefaultSampler', shuffle=False),
             collate_fn=dict(type='pseudo_collate')),
         # lr 0 keeps W fixed, so every loss is known in closed form
         optim_wrapper=dict(optimizer=dict(type='SGD', lr=0.0)),
         train_cfg=dict(by_epoch=True, max_epochs=1),
-        custom_hooks=[dict(type='MGNHook', mode=mode,
-                           shared_params=dict(shared='shared.weight'),
-                           task_groups=dict(shared=('a', 'b')),
-                           weight_lr=weight_lr)],
         default_hooks=dict(logger=dict(type='LoggerHook', interval=1)),
         default_scope='mmseg')
     runner.train()
     return runner
 
 
-def _expected(mode, lr=0.01, alpha=1.5):
-    l0 = np.array([_loss(t, X[0]) for t in 'ab'])
-    last = np.array([_loss(t, X[1]) for t in 'ab'])
-    norms = np.array([np.linalg.norm(np.outer(U[t], X[1])) for t in 'ab'])
+def _expected(mode, lr=0.01, alpha=1.5, first=X[0], last_x=X[1],
+              w=np.ones(2)):
+    """Weights after one epoch (first batch ``first``, last ``last_x``,
+    starting weights ``w``) and that epoch's L_grad."""
+    l0 = np.array([_loss(t, first) for t in 'ab'])
+    last = np.array([_loss(t, last_x) for t in 'ab'])
+    norms = np.array([np.linalg.norm(np.outer(U[t], last_x)) for t in 'ab'])
     ratio = last / l0
     ratio = ratio / ratio.mean()
-    w = np.ones(2)
     if mode == 'x13':
         grads = norms
         targets = (grads.mean() * ratio)**alpha
@@ -105,7 +71,41 @@ def test_mgn_weights_match_hand_computation(tmp_path, mode):
         lgrad, rel=1e-4)
     assert hub.get_scalar('train/mgn_w_a').current() == pytest.approx(
         weights[0], rel=1e-5)
-    assert runner.model.loss_balancer is None  # detached after training
+    assert hub.get_scalar('train/mgn_w_b').current() == pytest.approx(
+        weights[1], rel=1e-5)
+    # MGN ran only on the last batch: one L_grad in the history
+    assert len(hub.get_scalar('train/mgn_lgrad').data[0]) == 1
+
+
+def test_outside_a_training_loop_losses_are_summed():
+    """No loop position in the message hub: plain sum, weights untouched."""
+    model = MODELS.build(_toy())
+    losses = model(list(torch.tensor(X, dtype=torch.float32)))
+    total, log_vars = model.parse_losses(losses)
+    assert torch.equal(total, losses['loss_a'] + losses['loss_b'])
+    assert 'mgn_lgrad' not in log_vars
+    assert torch.equal(model.task_weights, torch.ones(2))
+
+
+def test_model_without_balancer_trains_with_summed_losses(tmp_path):
+    """loss_balancer=None: mmengine's plain sum, the weights stay."""
+    runner = Runner(
+        model=dict(type='TwoTaskToy'),
+        work_dir=str(tmp_path),
+        experiment_name=f'mgn_none_{id(tmp_path)}',
+        train_dataloader=dict(
+            dataset=TwoTaskInputs(), batch_size=1, num_workers=0,
+            sampler=dict(type='DefaultSampler', shuffle=False),
+            collate_fn=dict(type='pseudo_collate')),
+        optim_wrapper=dict(optimizer=dict(type='SGD', lr=0.0)),
+        train_cfg=dict(by_epoch=True, max_epochs=1),
+        default_scope='mmseg')
+    runner.train()
+    assert torch.equal(runner.model.task_weights, torch.ones(2))
+    loss = runner.message_hub.get_scalar('train/loss').current()
+    assert loss == pytest.approx(_loss('a', X[1]) + _loss('b', X[1]),
+                                 rel=1e-6)
+    assert 'train/mgn_lgrad' not in runner.message_hub.log_scalars
 
 
 def test_modes_differ_where_the_power_is_applied():
@@ -114,9 +114,10 @@ def test_modes_differ_where_the_power_is_applied():
     raw = {'a': (w_shared * 2).sum(), 'b': (w_shared * 3).sum()}
     shared = {'a': w_shared, 'b': w_shared}
     for mode in ('x13', 'gradnorm'):
-        bal = MGNBalancer(('a', 'b'), shared, mode=mode, alpha=2.0)
+        bal = MGNBalancer(('a', 'b'), dict(s='w'), dict(s=('a', 'b')),
+                          mode=mode, alpha=2.0)
         bal.initial_losses = torch.tensor([2.0, 12.0])  # ratios 2 and 0.5
-        terms = bal.targets_and_lgrad(raw, torch.ones(2))
+        terms = bal.targets_and_lgrad(raw, torch.ones(2), shared)
         g = np.array([4.0, 6.0])  # ||2 * ones(2, 2)||, ||3 * ones(2, 2)||
         r = np.array([2.0, 0.5]) / 1.25
         expected = ((g.mean() * r)**2 if mode == 'x13' else
@@ -126,9 +127,17 @@ def test_modes_differ_where_the_power_is_applied():
 
 def test_bad_mode_and_missing_layer():
     with pytest.raises(ValueError, match='mode'):
-        MGNBalancer(('a',), {'a': torch.zeros(1)}, mode='nope')
+        MGNBalancer(('a',), dict(s='w'), dict(s=('a',)), mode='nope')
     with pytest.raises(ValueError, match="tasks \\['b'\\]"):
-        MGNBalancer(('a', 'b'), {'a': torch.zeros(1)})
+        MGNBalancer(('a', 'b'), dict(s='w'), dict(s=('a',)))
+    with pytest.raises(ValueError, match="unknown tasks \\['c'\\]"):
+        MGNBalancer(('a',), dict(s='w'), dict(s=('a', 'c')))
+    with pytest.raises(ValueError, match="groups \\['s'\\]"):
+        MGNBalancer(('a',), dict(t='w'), dict(s=('a',)))
+    toy = MODELS.build(dict(type='TwoTaskToy', loss_balancer=dict(
+        type='MGNBalancer', shared_params=dict(shared='nope.weight'))))
+    with pytest.raises(KeyError, match="'nope.weight' is not a parameter"):
+        toy.loss_balancer.shared_tensors(toy)
 
 
 def _free_port():
@@ -138,10 +147,8 @@ def _free_port():
         return sock.getsockname()[1]
 
 
-@pytest.mark.parametrize('wrapper', ['BalancedDistributedDataParallel',
-                                     'MMDistributedDataParallel'])
-def test_mgn_under_ddp_wrapper(tmp_path, monkeypatch, wrapper):
-    """One-process gloo group: our wrapper runs MGN, mmengine's is refused."""
+def test_mgn_under_mmengine_ddp_wrapper(tmp_path, monkeypatch):
+    """One-process gloo group: mmengine's own DDP wrapper runs MGN."""
     import torch.distributed as dist
     monkeypatch.setenv('LOCAL_RANK', '0')
     monkeypatch.setenv('RANK', '0')
@@ -150,30 +157,26 @@ def test_mgn_under_ddp_wrapper(tmp_path, monkeypatch, wrapper):
                             f'{_free_port()}', rank=0, world_size=1)
     try:
         runner = Runner(
-            model=dict(type='_TwoTaskToy'),
+            model=_toy('x13'),
             work_dir=str(tmp_path),
-            experiment_name=f'mgn_ddp_{wrapper}_{id(tmp_path)}',
+            experiment_name=f'mgn_ddp_{id(tmp_path)}',
             launcher='pytorch',
-            cfg=dict(model_wrapper_cfg=dict(type=wrapper, device_ids=None)),
+            cfg=dict(model_wrapper_cfg=dict(
+                type='MMDistributedDataParallel', device_ids=None)),
             train_dataloader=dict(
-                dataset=_Inputs(), batch_size=1, num_workers=0,
+                dataset=TwoTaskInputs(), batch_size=1, num_workers=0,
                 sampler=dict(type='DefaultSampler', shuffle=False),
                 collate_fn=dict(type='pseudo_collate')),
             optim_wrapper=dict(optimizer=dict(type='SGD', lr=0.0)),
             train_cfg=dict(by_epoch=True, max_epochs=1),
-            custom_hooks=[dict(type='MGNHook', mode='x13',
-                               shared_params=dict(shared='shared.weight'),
-                               task_groups=dict(shared=('a', 'b')),
-                               weight_lr=0.01)],
             default_scope='mmseg')
-        if wrapper == 'MMDistributedDataParallel':
-            with pytest.raises(TypeError, match='bypasses'):
-                runner.train()
-            return
         runner.train()
-        weights, _ = _expected('x13')
+        assert type(runner.model).__name__ == 'MMDistributedDataParallel'
+        weights, lgrad = _expected('x13')
         np.testing.assert_allclose(
             runner.model.module.task_weights.double().numpy(), weights,
             rtol=1e-5)
+        assert runner.message_hub.get_scalar(
+            'train/mgn_lgrad').current() == pytest.approx(lgrad, rel=1e-4)
     finally:
         dist.destroy_process_group()

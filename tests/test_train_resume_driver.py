@@ -27,9 +27,7 @@ def _cfg(tmp_path, max_epochs, name, resume=False):
         loader.dataset.data_root = str(tmp_path / 'data')
         loader.dataset.synthetic = tiny
     # weights that move visibly within two epochs (x13's lr barely moves them)
-    for hook in cfg.custom_hooks:
-        if hook['type'] == 'MGNHook':
-            hook['weight_lr'] = 0.01
+    cfg.model.loss_balancer.weight_lr = 0.01
     cfg.param_scheduler[0].patience = 0  # lr halves on any non-improvement
     return cfg
 
@@ -104,7 +102,7 @@ def test_kill_during_training_then_resume(tmp_path):
     work, data = tmp_path / 'work', tmp_path / 'data'
     options = [
         'train_cfg.max_epochs=4', 'param_scheduler.0.patience=0',
-        'custom_hooks.1.weight_lr=0.01'
+        'model.loss_balancer.weight_lr=0.01'
     ]
     for split in ('train_dataloader', 'val_dataloader'):
         options += [

@@ -58,7 +58,7 @@ class PredictStandIn(BaseModel):
 
     def forward(self, inputs: dict,
                 data_samples: Optional[List[DrivingDataSample]] = None,
-                mode: str = 'tensor', targets=None):
+                mode: str = 'tensor'):
         assert mode == 'predict'
         for sample in data_samples:
             sample.set_data(dict(

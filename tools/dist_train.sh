@@ -20,8 +20,8 @@
 # device_ids=[LOCAL_RANK], both of which fail on CPU. So on CPU each process
 # opens the process group itself before tools/train.py runs (the Runner then
 # skips its own init_dist; dist_cfg's other keys are not used) and the model
-# wrapper gets device_ids=None (its type stays the config's, by default
-# MMDistributedDataParallel).
+# wrapper (mmengine's MMDistributedDataParallel unless the config sets
+# model_wrapper_cfg; MGN needs no wrapper of its own) gets device_ids=None.
 set -euo pipefail
 
 if [ $# -lt 2 ]; then

@@ -1,9 +1,8 @@
-"""Training-loop extensions: hooks and checkpoint handling."""
-from .balanced_ddp import BalancedDistributedDataParallel
-from .hooks import MGNHook, PlainCheckpointHook
-from .mgn import BalancedTrainStep, MGNBalancer
+"""Training-loop extensions: hooks, the MGN loss balancer, checkpoints."""
+from .hooks import PlainCheckpointHook
+from .mgn import MGNBalancer
 from .plain_checkpoint import (UnsafeCheckpointError, from_plain,
                                safe_torch_load, to_plain)
 
-__all__ = ['BalancedDistributedDataParallel', 'BalancedTrainStep', 'MGNBalancer', 'MGNHook', 'PlainCheckpointHook', 'UnsafeCheckpointError', 'from_plain',
-           'safe_torch_load', 'to_plain']
+__all__ = ['MGNBalancer', 'PlainCheckpointHook', 'UnsafeCheckpointError',
+           'from_plain', 'safe_torch_load', 'to_plain']

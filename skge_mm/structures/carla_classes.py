@@ -1,8 +1,9 @@
 """The 23 CARLA 0.9.10 semantic classes x13 predicts, and its palette (RGB)."""
 
-#: class names by tag id 0..22 (x13 spec §2); tags 23..27 are extra ids the
-#: recorder writes (traffic-light red/yellow/green = 23/24/25, stop sign 26,
-#: stop line 27) and map back to TrafficLight 18, TrafficSign 12, RoadLines 6.
+#: class names by tag id 0..22 (docs/data.md#input-normalisation); tags
+#: 23..27 are extra ids the recorder writes (traffic-light red/yellow/green =
+#: 23/24/25, stop sign 26, stop line 27) and map back to TrafficLight 18,
+#: TrafficSign 12, RoadLines 6.
 CARLA_CLASSES = (
     'None', 'Building', 'Fences', 'Other', 'Pedestrian', 'Pole', 'RoadLines',
     'Road', 'Sidewalk', 'Vegetation', 'Vehicle', 'Wall', 'TrafficSign', 'Sky',

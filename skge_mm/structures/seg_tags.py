@@ -20,7 +20,9 @@ def map_extra_tags(tags: ArrayLike) -> ArrayLike:
 def tags_to_onehot(tags: ArrayLike,
                    map_extra: bool = False,
                    num_classes: int = NUM_SEG_CLASSES) -> ArrayLike:
-    """One-hot encode raw tags as x13 does (x13 spec §2).
+    """One-hot encode raw tags as x13 does.
+
+    See docs/data.md#input-normalisation.
 
     Args:
         tags: integer tags, shape [..., H, W] (numpy or torch).

@@ -1,4 +1,5 @@
-"""Tiny registered components for smoke tests and the demo config."""
+"""Tiny registered components and made-up batches for tests and the demo."""
+from .driving_batch import fake_driving_batch
 from .toy_driving import ToyWaypointDataset, ToyWaypointRegressor
 
-__all__ = ['ToyWaypointDataset', 'ToyWaypointRegressor']
+__all__ = ['ToyWaypointDataset', 'ToyWaypointRegressor', 'fake_driving_batch']

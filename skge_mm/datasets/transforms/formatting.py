@@ -21,11 +21,11 @@ class PackDrivingInputs(BaseTransform):
     model's data preprocessor does that), ``depth`` float32 [1, H, W]
     metres, and ``lidar`` float32 [2, 256, 256] when present.
     ``data_samples``: a :class:`DrivingDataSample` with ``gt_seg`` int64
-    [H, W] raw tags, ``gt_seg_onehot`` uint8 [23, H, W] when present,
-    ``gt_waypoints`` float32 [pred_len, 2], ``target_point`` float32 [2],
-    the floats ``speed``, ``gt_steer``, ``gt_throttle``, ``gt_brake``,
-    ``gt_red_light``, ``gt_stop_sign`` and int ``command``; metainfo
-    ``meta_keys`` (route, town, frame, paths, ...).
+    [H, W] raw tags (the only seg ground truth: the model and the metric
+    make the one-hot), ``gt_waypoints`` float32 [pred_len, 2],
+    ``target_point`` float32 [2], the floats ``speed``, ``gt_steer``,
+    ``gt_throttle``, ``gt_brake``, ``gt_red_light``, ``gt_stop_sign`` and int
+    ``command``; metainfo ``meta_keys`` (route, town, frame, paths, ...).
 
     Args:
         meta_keys: results keys copied into the sample's metainfo.
@@ -51,9 +51,6 @@ class PackDrivingInputs(BaseTransform):
         if 'gt_seg' in results:
             sample.gt_seg = torch.from_numpy(
                 np.ascontiguousarray(results['gt_seg'], np.int64))
-        if 'gt_seg_onehot' in results:
-            sample.gt_seg_onehot = torch.from_numpy(
-                np.ascontiguousarray(results['gt_seg_onehot']))
         for key in ('gt_waypoints', 'target_point'):
             if key in results:
                 sample.set_field(torch.as_tensor(

@@ -1,7 +1,5 @@
 """Hooks registered into mmseg's HOOKS registry."""
 from .driving_visualization_hook import DrivingVisualizationHook
-from .mgn_hook import MGNHook
 from .plain_checkpoint_hook import PlainCheckpointHook
 
-__all__ = ['MGNHook', 'PlainCheckpointHook']
-__all__ += ['DrivingVisualizationHook']
+__all__ = ['DrivingVisualizationHook', 'PlainCheckpointHook']

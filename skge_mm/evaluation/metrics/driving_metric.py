@@ -1,32 +1,30 @@
-"""x13's offline test metrics and its validation total loss (x13 spec §6)."""
-from collections import defaultdict
+"""x13's offline test metrics and its validation total loss.
+
+See docs/evaluation.md#offline-metrics.
+"""
+import logging
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 import torch
 from mmengine.evaluator import BaseMetric
 from mmengine.logging import print_log
-from mmseg.registry import METRICS, MODELS
+from mmseg.registry import METRICS
 from prettytable import PrettyTable
 
-from skge_mm.structures import CARLA_CLASSES, tags_to_onehot
+from skge_mm.structures import (CARLA_CLASSES, sample_fields,
+                                stack_driving_targets)
 
-#: (metric name, prediction field, ground-truth field) of the MAE tasks
-_MAE_TASKS = (('wp_mae', 'pred_waypoints', 'gt_waypoints'),
-              ('steer_mae', 'pred_steer', 'gt_steer'),
-              ('throttle_mae', 'pred_throttle', 'gt_throttle'),
-              ('brake_mae', 'pred_brake', 'gt_brake'))
-#: (metric name, prediction field, ground-truth field) of the 0/1 flags
-_FLAG_TASKS = (('red_light_acc', 'pred_red_light', 'gt_red_light'),
-               ('stop_sign_acc', 'pred_stop_sign', 'gt_stop_sign'))
-#: loss names of the validation total, in the order of SKGEDriver.TASKS
-_LOSS_FIELDS = (('seg', 'pred_seg', 'gt_seg'),
-                ('wp', 'pred_waypoints', 'gt_waypoints'),
-                ('steer', 'pred_steer', 'gt_steer'),
-                ('throttle', 'pred_throttle', 'gt_throttle'),
-                ('brake', 'pred_brake', 'gt_brake'),
-                ('tl', 'pred_red_light', 'gt_red_light'),
-                ('ss', 'pred_stop_sign', 'gt_stop_sign'))
+#: (metric name, prediction field, target key) of the MAE tasks
+_MAE_TASKS = (('wp_mae', 'pred_waypoints', 'waypoints'),
+              ('steer_mae', 'pred_steer', 'steer'),
+              ('throttle_mae', 'pred_throttle', 'throttle'),
+              ('brake_mae', 'pred_brake', 'brake'))
+#: (metric name, prediction field, target key) of the 0/1 flags
+_FLAG_TASKS = (('red_light_acc', 'pred_red_light', 'red_light'),
+               ('stop_sign_acc', 'pred_stop_sign', 'stop_sign'))
+#: tasks of the validation total, in the order of SKGEDriver.TASKS
+_LOSS_TASKS = ('seg', 'wp', 'steer', 'throttle', 'brake', 'tl', 'ss')
 
 
 def _tensor(value) -> torch.Tensor:
@@ -50,22 +48,27 @@ class DrivingMetric(BaseMetric):
 
     Over the dataset: ``iou_<Class>``, the IoU of each class (intersections
     and unions summed over all pixels of all samples), and
-    ``val_total_loss``, the unweighted sum of the 7 task losses computed per
-    loader batch as in training (BCE + Dice on probabilities, L1 for the
-    rest) and averaged over batches: x13's model-selection criterion.
+    ``val_loss_<task>`` / ``val_total_loss``, the model's unweighted task
+    losses of each loader batch (the samples' ``task_losses``, computed by
+    ``SKGEDriver``'s predict mode with its own loss modules, as in
+    training) averaged over batches, and their sum: x13's model-selection
+    criterion. Samples without ``task_losses`` (a model that does not
+    attach them) get every metric but these.
 
     Inputs (``process``): data samples from ``SKGEDriver`` predict mode,
     holding ``pred_seg [23, H, W]`` probabilities, ``pred_waypoints [3, 2]``
     (m, ego frame), 0-d ``pred_steer / pred_throttle / pred_brake /
-    pred_red_light / pred_stop_sign`` and the GT fields ``gt_seg [H, W]``
-    (raw tags), ``gt_waypoints``, ``gt_steer`` ... ``gt_stop_sign``.
+    pred_red_light / pred_stop_sign``, ``task_losses`` and the GT fields
+    ``gt_seg [H, W]`` (raw tags), ``gt_waypoints``, ``gt_steer`` ...
+    ``gt_stop_sign``, read with
+    :func:`~skge_mm.structures.stack_driving_targets` as the model reads
+    them.
 
     Args:
-        map_extra_tags: one-hot rule for tags 23..27 (False: x13's all-zero
-            vectors; True: mapped back to TrafficLight / TrafficSign /
-            RoadLines), as in the training targets.
-        seg_loss: config of the seg loss of ``val_total_loss``.
-        l1_loss: config of the loss of the other six tasks.
+        map_extra_tags: one-hot rule for GT tags 23..27 (False: x13's
+            all-zero vectors; True: mapped back to TrafficLight /
+            TrafficSign / RoadLines); set it as the model's
+            ``seg_map_extra``.
         collect_device: ``'cpu'`` or ``'gpu'`` (distributed gathering).
         prefix: metric-name prefix, ``'driving'`` by default.
     """
@@ -74,20 +77,26 @@ class DrivingMetric(BaseMetric):
 
     def __init__(self,
                  map_extra_tags: bool = False,
-                 seg_loss: Optional[dict] = None,
-                 l1_loss: Optional[dict] = None,
                  collect_device: str = 'cpu',
                  prefix: Optional[str] = None) -> None:
         super().__init__(collect_device=collect_device, prefix=prefix)
         self.map_extra_tags = map_extra_tags
-        self.seg_loss = MODELS.build(seg_loss or dict(type='BCEDiceLoss'))
-        self.l1_loss = MODELS.build(l1_loss or dict(type='DrivingL1Loss'))
 
-    def _onehot(self, sample: dict) -> torch.Tensor:
-        if 'gt_seg_onehot' in sample:
-            return torch.as_tensor(sample['gt_seg_onehot'])
-        return tags_to_onehot(torch.as_tensor(sample['gt_seg']),
-                              map_extra=self.map_extra_tags)
+    @staticmethod
+    def _batch_losses(data_samples: Sequence[dict]
+                      ) -> Optional[Dict[str, float]]:
+        """The loader batch's task losses (the same on all its samples)."""
+        with_losses = ['task_losses' in s for s in data_samples]
+        if not any(with_losses):
+            return None
+        if not all(with_losses):
+            sample_fields(data_samples, 'task_losses', 'DrivingMetric')
+        losses = data_samples[0]['task_losses']
+        missing = [t for t in _LOSS_TASKS if t not in losses]
+        if missing:
+            raise KeyError(f'DrivingMetric: task_losses has no tasks '
+                           f'{missing}')
+        return {task: float(losses[task]) for task in _LOSS_TASKS}
 
     def process(self, data_batch, data_samples: Sequence[dict]) -> None:
         """One result per sample; the first of a batch holds its losses.
@@ -95,11 +104,13 @@ class DrivingMetric(BaseMetric):
         (mmengine truncates ``results`` to the dataset size, so every entry
         must be a sample.)
         """
-        preds, gts = defaultdict(list), defaultdict(list)
+        targets = stack_driving_targets(
+            data_samples, seg_map_extra=self.map_extra_tags, device='cpu',
+            owner='DrivingMetric')
         first = len(self.results)
-        for sample in data_samples:
+        for i, sample in enumerate(data_samples):
             pred_seg = _tensor(sample['pred_seg']).cpu()
-            gt_seg = self._onehot(sample).cpu()
+            gt_seg = targets['seg'][i]
             pred_pos, gt_pos = pred_seg > 0.5, gt_seg > 0.5
             inter = (pred_pos & gt_pos).flatten(1).sum(1)
             union = (pred_pos | gt_pos).flatten(1).sum(1)
@@ -107,25 +118,17 @@ class DrivingMetric(BaseMetric):
                 batch_losses=None,
                 iou=float(inter.sum() / union.sum().clamp(min=1)),
                 class_inter=inter.numpy(), class_union=union.numpy())
-            for name, pred_key, gt_key in _MAE_TASKS:
+            for name, pred_key, key in _MAE_TASKS:
                 entry[name] = float(
                     (_tensor(sample[pred_key]).cpu() -
-                     _tensor(sample[gt_key])).abs().mean())
-            for name, pred_key, gt_key in _FLAG_TASKS:
+                     targets[key][i]).abs().mean())
+            for name, pred_key, key in _FLAG_TASKS:
                 diff = (_tensor(sample[pred_key]).cpu() -
-                        _tensor(sample[gt_key])).abs()
+                        targets[key][i]).abs()
                 entry[name] = float(1 - torch.round(diff))
             self.results.append(entry)
-            for task, pred_key, gt_key in _LOSS_FIELDS:
-                preds[task].append(_tensor(sample[pred_key]).cpu())
-                gts[task].append(gt_seg if task == 'seg' else
-                                 _tensor(sample[gt_key]))
-        losses = {}
-        for task, _, _ in _LOSS_FIELDS:
-            loss_fn = self.seg_loss if task == 'seg' else self.l1_loss
-            losses[task] = float(
-                loss_fn(torch.stack(preds[task]), torch.stack(gts[task])))
-        self.results[first]['batch_losses'] = losses
+        self.results[first]['batch_losses'] = self._batch_losses(
+            data_samples)
 
     def compute_metrics(self, results: List[dict]) -> Dict[str, float]:
         """Reduce the per-sample and per-batch entries (see class doc)."""
@@ -143,11 +146,17 @@ class DrivingMetric(BaseMetric):
         ]
         metrics['total_metric'] = float(np.mean(per_sample_total))
         metrics['total_metric_std'] = float(np.std(per_sample_total))
-        for task, _, _ in _LOSS_FIELDS:
-            metrics[f'val_loss_{task}'] = float(
-                np.mean([b[task] for b in batches]))
-        metrics['val_total_loss'] = float(
-            sum(metrics[f'val_loss_{t[0]}'] for t in _LOSS_FIELDS))
+        if batches:
+            for task in _LOSS_TASKS:
+                metrics[f'val_loss_{task}'] = float(
+                    np.mean([b[task] for b in batches]))
+            metrics['val_total_loss'] = float(
+                sum(metrics[f'val_loss_{t}'] for t in _LOSS_TASKS))
+        else:
+            print_log('DrivingMetric: no sample holds task_losses (the '
+                      "model's predict mode adds them), so there is no "
+                      'val_total_loss', logger='current',
+                      level=logging.WARNING)
         inter = np.sum([s['class_inter'] for s in samples], axis=0)
         union = np.sum([s['class_union'] for s in samples], axis=0)
         for name, i, u in zip(CARLA_CLASSES, inter, union):

@@ -1,4 +1,4 @@
-"""x13's segmentation loss on probabilities (x13 spec §5.1)."""
+"""x13's segmentation loss on probabilities (docs/training.md#losses)."""
 import torch.nn.functional as F
 from mmseg.registry import MODELS
 from torch import Tensor, nn

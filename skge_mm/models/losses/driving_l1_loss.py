@@ -1,4 +1,4 @@
-"""Plain L1 for the regression / flag tasks (x13 spec §5.1)."""
+"""Plain L1 for the regression / flag tasks (docs/training.md#losses)."""
 import torch.nn.functional as F
 from mmseg.registry import MODELS
 from torch import Tensor, nn

@@ -1,5 +1,6 @@
 """Whole driving models."""
 from .driving_encoder import DrivingEncoder
-from .skge_driver import TASKS, TENSOR_OUTPUTS, SKGEDriver
+from .skge_driver import TASKS, TENSOR_OUTPUTS, SKGEDriver, driving_task_losses
 
-__all__ = ['DrivingEncoder', 'SKGEDriver', 'TASKS', 'TENSOR_OUTPUTS']
+__all__ = ['DrivingEncoder', 'SKGEDriver', 'TASKS', 'TENSOR_OUTPUTS',
+           'driving_task_losses']
