@@ -3,23 +3,27 @@
 No timing is asserted: only structure, consistency between the totals and
 the stage breakdown, and machine-independent numbers (parameter counts).
 """
+import io
 import json
-import subprocess
+import logging
+import runpy
 import sys
 from pathlib import Path
 
 import pytest
 import torch
+from mmengine.logging import MMLogger
 from torch import nn
 
-from skge_mm.benchmarking import (DRIVER_STAGES, BenchmarkSettings,
-                                  PeakMemory, StageTimer, benchmark_driver,
-                                  benchmark_table, variants_for)
-from skge_mm.benchmarking.driver_benchmark import prepare_variant
-from skge_mm.benchmarking.isolated_run import add_ratios
+from skge_mm.benchmarking import (DRIVER_STAGES, BenchmarkSettings, PeakMemory,
+                                  StageTimer, add_ratios, benchmark_driver,
+                                  benchmark_table, prepare_variant,
+                                  route_logs_to_stderr, variants_for)
 
 REPO = Path(__file__).resolve().parents[1]
 X13 = str(REPO / 'configs' / 'x13' / 'x13.py')
+#: tools/benchmark.py's main(argv) -> exit code, run in this process
+TOOL_MAIN = runpy.run_path(str(REPO / 'tools' / 'benchmark.py'))['main']
 RESULT_KEYS = {
     'config', 'name', 'variant', 'batch_size', 'dtype', 'device',
     'device_name', 'params_m', 'total_ms', 'total_iqr_ms', 'fps',
@@ -29,13 +33,20 @@ RESULT_KEYS = {
 
 @pytest.fixture(scope='module')
 def cli_run():
-    """One tiny CLI run: x13, 1 thread, warm-up 1, repeats 2, --json."""
-    proc = subprocess.run(
-        [sys.executable, 'tools/benchmark.py', X13, '--repeats', '2',
-         '--warmup', '1', '--threads', '1', '--json'],
-        cwd=REPO, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return json.loads(proc.stdout), proc.stderr
+    """One tiny run of the tool: x13, 1 thread, warm-up 1, repeats 2,
+    --json, a reference row. The measurement itself runs in a child
+    process (the tool's isolation), so its memory peak is its own."""
+    out, err = io.StringIO(), io.StringIO()
+    saved = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = out, err
+    try:
+        code = TOOL_MAIN([X13, '--repeats', '2', '--warmup', '1',
+                          '--threads', '1', '--json',
+                          '--reference', 'x13 elsewhere=400'])
+    finally:
+        sys.stdout, sys.stderr = saved
+    assert code == 0, err.getvalue()[-3000:]
+    return json.loads(out.getvalue()), err.getvalue()
 
 
 def test_cli_json_has_the_expected_keys(cli_run):
@@ -74,10 +85,32 @@ def test_cli_memory_holds_at_least_the_weights(cli_run):
 def test_cli_prints_the_table_on_stderr(cli_run):
     table = cli_run[1]
     for header in ('total ms', 'IQR ms', 'FPS', 'enc A', 'seg dec', 'SDC',
-                   'enc B', 'heads', 'peak MiB', 'x time', 'x eager',
-                   'target'):
+                   'enc B', 'heads', 'peak MiB', 'x time', 'x eager'):
         assert header in table
     assert '| x13 ' in table
+    assert '| x13 elsewhere | reference |' in table
+    assert 'reference rows: ms per frame measured elsewhere' in table
+
+
+def test_cli_rejects_a_malformed_reference(capsys):
+    with pytest.raises(SystemExit):
+        TOOL_MAIN([X13, '--reference', 'x13'])
+    assert 'LABEL=MS' in capsys.readouterr().err
+
+
+def test_json_mode_moves_console_logs_to_stderr():
+    logger = MMLogger.get_current_instance()
+    streams = {h: h.stream for h in logger.handlers
+               if isinstance(h, logging.StreamHandler)}
+    to_stdout = logging.StreamHandler(sys.stdout)
+    logger.addHandler(to_stdout)
+    try:
+        route_logs_to_stderr()
+        assert to_stdout.stream is sys.stderr
+    finally:
+        logger.removeHandler(to_stdout)
+        for handler, stream in streams.items():
+            handler.setStream(stream)
 
 
 def _fake_result(name: str, total: float, variant: str = 'eager') -> dict:
@@ -100,11 +133,18 @@ def test_several_configs_give_one_table_with_ratios():
     assert results[2]['mem_ratio'] == pytest.approx(1.56)
     report = dict(settings=BenchmarkSettings().to_dict(), isolated=True,
                   results=results)
-    text = benchmark_table(report)
+    text = benchmark_table(report, {'x13 public': 403.0})
     assert text.count('| config') == 1  # one table
-    assert '<=270 ok' in text and '<=400 ok' in text
-    assert 'swin-t_s14_bev is +2.6% vs swin-t_s4_bev' in text
     assert '1.52' in text
+    rows = {line.split('|')[1].strip(): line.split('|')
+            for line in text.splitlines() if line.startswith('| ')}
+    public = [cell.strip() for cell in rows['x13 public']]
+    # reference row: the given ms, its FPS and x time vs the first config
+    assert public[2] == 'reference' and public[5] == '403.0'
+    assert public[7] == '2.48' and '1.61' in public
+    # the library reports and judges nothing: no targets, no verdicts
+    assert 'ok' not in text.split() and 'MISS' not in text
+    assert 'target' not in text
 
 
 def test_ratios_are_per_variant():

@@ -1,23 +1,29 @@
 """tools/check_xlib.py: the swin-t_s14_bev timm / mmseg pair agrees at
-window 8 and fails, naming the pad / shift order, at window 7."""
-import subprocess
-import sys
+window 8 and fails, naming the pad / shift order, at window 7; and the
+shared tensor comparison (skge_mm.utils.tensor_compare) it reports with."""
+import json
+import runpy
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from torch import nn
 
-from skge_mm.benchmarking import (SKY_DEPTH_M, compare_xlib,
-                                  load_model_config, randomise_weights_,
-                                  set_swin_window, xlib_table)
-from skge_mm.benchmarking.xlib_compare import (DiscreteDiff, XlibReport,
-                                               diagnose, mask_near_ties_,
-                                               tensor_diff)
+from skge_mm.benchmarking import load_model_config, set_swin_window
+from skge_mm.testing.driving_inputs import SKY_DEPTH_M
+from skge_mm.utils.tensor_compare import (DiscreteDiff, diff_table,
+                                          discrete_diff, seg_argmax_flips,
+                                          tensor_diff)
+from skge_mm.verification import (XlibReport, compare_xlib, diagnose,
+                                  mask_near_ties_, randomise_weights_,
+                                  xlib_table)
 
 REPO = Path(__file__).resolve().parents[1]
 TIMM_CFG = str(REPO / 'configs' / 'skge' / 'swin-t_s14_bev.py')
 MMSEG_CFG = str(REPO / 'configs' / 'skge' / 'swin-t_s14_bev_mmseg.py')
+#: tools/check_xlib.py's main(argv) -> exit code, run in this process
+TOOL_MAIN = runpy.run_path(str(REPO / 'tools' / 'check_xlib.py'))['main']
 
 
 def test_window8_pair_agrees_everywhere():
@@ -38,16 +44,29 @@ def test_window8_pair_agrees_everywhere():
     assert text.count('| tensor') == 1 and 'PASS' in text
 
 
-def test_window7_cli_exits_nonzero_and_names_the_cause():
-    proc = subprocess.run(
-        [sys.executable, 'tools/check_xlib.py', TIMM_CFG, MMSEG_CFG,
-         '--window-size', '7'],
-        cwd=REPO, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 1, proc.stderr[-3000:]
-    out = proc.stdout
+def test_window7_cli_exits_nonzero_and_names_the_cause(capsys):
+    code = TOOL_MAIN([TIMM_CFG, MMSEG_CFG, '--window-size', '7'])
+    captured = capsys.readouterr()
+    assert code == 1, captured.err[-3000:]
+    out = captured.out
     assert 'FAIL' in out and 'pad-then-shift' in out
     assert 'shift-then-pad' in out and '#2438' in out
     assert 'first divergence: bev_encoder.backbone stage 1' in out
+    assert 'docs/cross_library.md#window-7' in out
+
+
+def test_cli_json_and_usage_errors(capsys):
+    assert TOOL_MAIN([TIMM_CFG, MMSEG_CFG, '--json']) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report['passed'] is True
+    assert [d['name'] for d in report['discrete']] == [
+        'seg argmax (SDC input)', 'sdc grid']
+    assert all(d['judged'] and d['close'] for d in report['continuous'])
+    x13 = str(REPO / 'configs' / 'x13' / 'x13.py')
+    assert TOOL_MAIN([TIMM_CFG, TIMM_CFG, '--json']) == 2
+    assert 'not a timm / mmseg pair' in capsys.readouterr().err
+    assert TOOL_MAIN([x13, MMSEG_CFG, '--window-size', '7']) == 2
+    assert 'no SKGESwin' in capsys.readouterr().err
 
 
 def test_same_impl_twice_is_not_a_pair():
@@ -91,6 +110,29 @@ def test_tensor_diff_is_allclose_relative_to_the_reference():
     assert diff.max_abs == pytest.approx(5e-3, rel=1e-2)
     assert diff.max_rel == pytest.approx(5e-5, rel=1e-2)
     assert not tensor_diff('t', a, a + 1e-3, 1e-4, 1e-4).close
+    # numpy and torch alike; rtol 0 is a plain max-abs rule
+    assert tensor_diff('t', a.numpy(), a.numpy() + 5e-5, 1e-4).close
+    assert not tensor_diff('t', a.numpy(), a.numpy() + 2e-4, 1e-4).close
+    nan = tensor_diff('t', a, torch.tensor([float('nan'), 0.0]), 1.0)
+    assert not nan.close
+    with pytest.raises(ValueError, match='t: shapes differ'):
+        tensor_diff('t', a, a[:1], 1e-4)
+
+
+def test_discrete_counts_and_argmax_flips_of_both_array_kinds():
+    grid = np.zeros((1, 2, 2, 2), np.float32)
+    other = grid.copy()
+    other[0, 1, 0, 0] = 1.0
+    sdc = discrete_diff('sdc', grid, torch.from_numpy(other))
+    assert (sdc.differing, sdc.total, sdc.margin) == (1, 8, None)
+    seg = torch.tensor([[[[0.5]], [[0.4]]]])  # [1, 2, 1, 1]
+    flips = seg_argmax_flips(seg, seg.flip(1), 'seg')
+    assert (flips.differing, flips.total) == (1, 1)
+    assert flips.margin == pytest.approx(0.1)
+    text = diff_table([tensor_diff('w', seg, seg, 0.0, judged=False)],
+                      [sdc, flips])
+    assert '(yes, not judged)' in text and '1 differ' in text
+    assert 'top-1 gap <= 0.1' in text
 
 
 def test_argmax_flips_are_reported_not_judged():

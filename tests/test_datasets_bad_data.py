@@ -21,7 +21,7 @@ from skge_mm.datasets.synthetic import make_synthetic_dataset
 TOWN = 'Synth01_tiny'
 ROUTE = 'routes_synth01_tiny_01_01_00_00_00'
 PIPELINE = [dict(type='LoadCarlaRGB'), dict(type='LoadCarlaDepth'),
-            dict(type='LoadCarlaSemantic'), dict(type='CenterCrop256'),
+            dict(type='LoadCarlaSemantic'), dict(type='CarlaCenterCrop'),
             dict(type='PackDrivingInputs')]
 
 

@@ -9,7 +9,7 @@ from timm.models.swin_transformer import SwinTransformer
 from skge_mm.models.utils import swin_timm_to_mmseg
 
 IMPLS = ['timm', 'mmseg']
-#: measured here; both impls count the same (docs/swin_xlib.md §3 agrees)
+#: measured here; both impls count the same (docs/models.md#parameter-counts)
 PARAMS = {('tiny', 3): 27_528_426, ('tiny', 23): 27_528_426 + 30_720,
           ('base', 3): 86_766_072, ('base', 23): 86_766_072 + 40_960}
 
@@ -35,6 +35,53 @@ def test_outputs_follow_declared_channels_and_strides(impl, in_channels):
     for out, ch, stride in zip(outs, model.out_channels, model.strides):
         assert out.shape == (1, ch, 256 // stride, 256 // stride)
         assert out.is_contiguous()
+
+
+@pytest.mark.parametrize('impl', IMPLS)
+def test_feature_info_names_the_modules_producing_the_outputs(impl):
+    model = build(impl, embed_dims=16, depths=(1, 1, 1, 1),
+                  num_heads=(1, 1, 1, 1), img_size=128, window_size=4,
+                  out_indices=(1, 3)).eval()
+    assert model.feature_info == [
+        dict(num_chs=32, reduction=8, module='swin.norm1'),
+        dict(num_chs=128, reduction=32, module='swin.norm3')]
+    modules = dict(model.named_modules())
+    seen = {}
+    handles = [modules[info['module']].register_forward_hook(
+        lambda mod, args, out, name=info['module']: seen.update({name: out}))
+        for info in model.feature_info]
+    with torch.no_grad():
+        outs = model(torch.randn(1, 3, 128, 128))
+    for handle in handles:
+        handle.remove()
+    for info, out in zip(model.feature_info, outs):
+        assert out.shape[1] == info['num_chs']
+        assert out.shape[-1] == 128 // info['reduction']
+        # the norm's tokens (timm NHWC, mmseg [B, HW, C]) are the output
+        tokens = seen[info['module']].reshape(1, -1, info['num_chs'])
+        assert torch.equal(tokens, out.flatten(2).transpose(1, 2))
+
+
+@pytest.mark.parametrize('impl', IMPLS)
+def test_each_impl_owns_its_patch_embedding_and_input_sizes(impl):
+    model = build(impl, in_channels=23, embed_dims=16, depths=(1, 1),
+                  num_heads=(1, 1), out_indices=(0, 1), img_size=64)
+    conv = model.patch_embed_conv
+    assert conv is model.swin.patch_embed_conv
+    assert isinstance(conv, torch.nn.Conv2d)
+    assert (conv.in_channels, conv.out_channels) == (23, 16)
+    assert conv.kernel_size == conv.stride == (4, 4)
+    assert model.swin.layout == impl
+    model.swin.check_input_size(64, 64)
+    if impl == 'timm':
+        with pytest.raises(ValueError, match=r'SKGESwin \(timm\): input '
+                           'must be 64x64'):
+            model.swin.check_input_size(96, 64)
+    else:  # mmseg pads any size
+        model.swin.check_input_size(96, 64)
+        with torch.no_grad():
+            outs = model.eval()(torch.randn(1, 23, 96, 64))
+        assert [tuple(o.shape[-2:]) for o in outs] == [(24, 16), (12, 8)]
 
 
 @pytest.mark.parametrize('impl', IMPLS)

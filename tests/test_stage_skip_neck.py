@@ -1,5 +1,7 @@
 """StageSkipNeck: the paper's skip patterns on both Swin impls, tiny and base;
 resizing, fusion modes, and build-time rejection of impossible patterns."""
+import copy
+
 import pytest
 import torch
 import torch.nn.functional as F
@@ -27,6 +29,29 @@ def build_neck(in_channels, skips, out_stage=None, **kwargs):
              out_stage=out_stage, **kwargs))
 
 
+def assert_skips_wired(neck, feats, outs):
+    """Every skip reaches its target: the target's output depends on the
+    source (non-zero gradient; other stages' outputs do not count) and, for
+    'add', zeroing the skip's projection changes that output."""
+    position = {stage: k for k, stage in enumerate(neck.out_stages)}
+    for src, dst in neck.skips:
+        out = outs[position[dst]]
+        source = feats[neck.in_stages.index(src)]
+        (grad, ) = torch.autograd.grad(out.square().mean(), source,
+                                       retain_graph=True, allow_unused=True)
+        assert grad is not None and grad.abs().sum() > 0, (
+            f'{src}->{dst} does not reach stage {dst}')
+        if neck.fusion != 'add':
+            continue
+        cut_neck = copy.deepcopy(neck)
+        with torch.no_grad():
+            for param in cut_neck.fusers[f'{src}_to_{dst}'].proj.parameters():
+                param.zero_()
+            cut = cut_neck(feats)[position[dst]]
+        assert not torch.allclose(cut, out), (
+            f'zeroing the {src}->{dst} projection left stage {dst} unchanged')
+
+
 def random_feats(channels, requires_grad=False):
     torch.manual_seed(0)
     return [torch.randn(1, c, g, g, requires_grad=requires_grad)
@@ -45,6 +70,7 @@ def test_pattern_shapes_and_neck_gradients(name, fusion):
     assert len(outs) == len(neck.out_channels) == out_stage
     for out, ch, grid in zip(outs, neck.out_channels, GRIDS):
         assert out.shape == (1, ch, grid, grid)
+    assert_skips_wired(neck, feats, outs)
     sum(o.square().mean() for o in outs).backward()
     used = {s for pair in skips for s in pair} | set(range(1, out_stage + 1))
     for stage, feat in enumerate(feats, start=1):
@@ -57,7 +83,8 @@ def test_pattern_shapes_and_neck_gradients(name, fusion):
 def test_concat_matches_public_code_channels():
     neck = build_neck(SWIN_CHANNELS['tiny'], [(1, 4)], fusion='concat',
                       source_norm=True)
-    assert neck.out_channels == [96, 192, 384, 768 + 96]  # 864 as x13 §10
+    # 864, as the public code's Encoder B (docs/models.md#skip-patterns)
+    assert neck.out_channels == [96, 192, 384, 768 + 96]
 
 
 def test_add_fusion_equals_projected_resized_source():
@@ -147,6 +174,7 @@ def test_tiny_backbone_and_neck_gradients_reach_patch_embed(
     outs = neck(feats)
     for out, ch, stride in zip(outs, neck.out_channels, backbone.strides):
         assert out.shape == (1, ch, 256 // stride, 256 // stride)
+    assert_skips_wired(neck, feats, outs)
     grad = _patch_embed_grad(backbone, outs)
     assert torch.isfinite(grad).all() and grad.abs().sum() > 0
 

@@ -11,7 +11,7 @@ from skge_mm.datasets.synthetic import make_synthetic_dataset
 REPO = Path(__file__).resolve().parents[1]
 PIPELINE = [dict(type='LoadCarlaRGB'), dict(type='LoadCarlaDepth'),
             dict(type='LoadCarlaSemantic'), dict(type='LoadCarlaLidar'),
-            dict(type='LidarToHistogram'), dict(type='CenterCrop256'),
+            dict(type='LidarToHistogram'), dict(type='CarlaCenterCrop'),
             dict(type='PackDrivingInputs')]
 
 

@@ -13,12 +13,24 @@ def test_taps_follow_declared_channels_and_strides(arch, taps, channels):
     backbone = MODELS.build(dict(type='X13EfficientNet', arch=arch,
                                  out_indices=taps))
     assert backbone.out_channels == channels
+    assert backbone.feature_info == [
+        dict(num_chs=c, reduction=s, module=f'features.{i}')
+        for c, s, i in zip(channels, backbone.strides, taps)]
+    modules = dict(backbone.named_modules())
+    seen = []
+    handles = [modules[info['module']].register_forward_hook(
+        lambda mod, args, out: seen.append(out))
+        for info in backbone.feature_info]
     size = 64
     outs = backbone(torch.rand(1, 3, size, size))
+    for handle in handles:
+        handle.remove()
     assert len(outs) == len(taps)
     for out, c, s in zip(outs, backbone.out_channels, backbone.strides):
         assert out.shape == (1, c, size // s, size // s)
         assert torch.isfinite(out).all()
+    # each feature_info module produces its output (hooks fire in order)
+    assert all(a is b for a, b in zip(seen, outs)) and len(seen) == len(outs)
 
 
 def test_x13_sc_encoder_stem_and_kaiming_init():

@@ -2,8 +2,8 @@
 
 float32, CPU, eval, drop-path 0, 256x256. Window 8: every stage agrees
 (measured ~3e-6). Window 7: the libraries order padding and the cyclic shift
-differently (docs/swin_xlib.md §0, §2.3), so they disagree at every stage;
-the pinned magnitudes are documented behaviour, not a tolerance.
+differently (docs/cross_library.md#window-7), so they disagree at every
+stage; the pinned magnitudes are documented behaviour, not a tolerance.
 """
 import pytest
 import torch

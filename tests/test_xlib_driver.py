@@ -9,8 +9,14 @@ from mmseg.registry import MODELS
 from test_xlib import randomise_
 
 from skge_mm.models.utils import swin_timm_to_mmseg
+from skge_mm.testing.driving_inputs import synthetic_driving_inputs
+from skge_mm.verification import mask_near_ties_
 
 SWIN_T = [96, 192, 384, 768]
+#: x13's task losses (not used here, but every SKGEDriver names them)
+LOSSES = dict(seg=dict(type='BCEDiceLoss'),
+              **{task: dict(type='DrivingL1Loss')
+                 for task in ('wp', 'steer', 'throttle', 'brake', 'tl', 'ss')})
 
 
 def driver_cfg(impl: str) -> dict:
@@ -22,16 +28,8 @@ def driver_cfg(impl: str) -> dict:
             backbone=dict(swin, in_channels=23),
             neck=dict(type='StageSkipNeck', in_channels=SWIN_T,
                       skips=[(1, 4)], fusion='concat', source_norm=True)),
-        seg_decoder=dict(type='UNetSegDecoder', channels=(48, 96, 192)))
-
-
-def driver_inputs() -> dict:
-    torch.manual_seed(4)
-    depth = torch.full((1, 1, 256, 256), 1000.)  # sky: falls out of the BEV
-    depth[..., 128:, :] = torch.rand(1, 1, 128, 256) * 60. + 2.
-    return dict(rgb=torch.randn(1, 3, 256, 256), depth=depth,
-                target_point=torch.tensor([[1.5, -20.]]),
-                speed=torch.tensor([4.]))
+        seg_decoder=dict(type='UNetSegDecoder', channels=(48, 96, 192)),
+        losses=LOSSES)
 
 
 @torch.no_grad()
@@ -41,11 +39,11 @@ def test_driver_outputs_agree_across_swin_impls():
     mmseg_driver = MODELS.build(driver_cfg('mmseg')).eval()
     converted = swin_timm_to_mmseg(timm_driver.state_dict())
     mmseg_driver.load_state_dict(converted, strict=True)
-    inputs = driver_inputs()
+    inputs = synthetic_driving_inputs(timm_driver, seed=4)
     # the SDC takes the argmax of the predicted seg (no depth dependence):
     # send near-tie pixels to the sky so 1e-6 differences cannot flip a class
-    top2 = timm_driver(inputs, mode='tensor')['seg'].topk(2, dim=1).values
-    inputs['depth'][(top2[:, :1] - top2[:, 1:]) < 1e-3] = 1000.
+    mask_near_ties_(timm_driver(inputs, mode='tensor')['seg'],
+                    inputs['depth'], 1e-3)
     a = timm_driver(inputs, mode='tensor')
     b = mmseg_driver(inputs, mode='tensor')
     assert list(a) == list(b)

@@ -6,22 +6,40 @@ per-stage breakdown (encoder A, seg decoder, SDC, encoder B, heads) and peak
 memory (``torch.cuda.max_memory_allocated`` on CUDA, the process's peak RSS
 above its RSS before the model build on the CPU). Each (config, variant) runs
 in a fresh process so that memory peaks are per row. Several configs give
-one table with ratios against the first.
+one table with ratios against the first. Times measured elsewhere (e.g.
+published ones) can be shown beside them as reference rows, LABEL=MS per
+frame; nothing is judged.
 
     python tools/benchmark.py configs/x13/x13.py \
         configs/skge/swin-t_s4_bev.py configs/skge/swin-t_s14_bev.py \
-        --threads 2 --repeats 20
+        --threads 2 --repeats 20 \
+        --reference 'x13 public code=403' \
+        --reference 'SKGE-Swin public code=605'
     python tools/benchmark.py configs/skge/swin-t_s4_bev.py --device cuda \
         --dtype fp16 --batch-size 8 --compile --json
 """
 import argparse
 import json
 import sys
-from typing import List, Optional
+from typing import Dict, List, Optional
 
 from skge_mm.benchmarking import (BenchmarkSettings, benchmark_table,
-                                  run_benchmarks, variants_for)
-from skge_mm.benchmarking.console import route_logs_to_stderr
+                                  route_logs_to_stderr, run_benchmarks,
+                                  variants_for)
+
+
+def reference(text: str) -> Dict[str, float]:
+    """``'LABEL=MS'`` -> ``{LABEL: MS}`` (ms per frame, > 0)."""
+    label, sep, value = text.rpartition('=')
+    try:
+        ms = float(value)
+    except ValueError:
+        ms = -1.0
+    if not sep or not label or ms <= 0:
+        raise argparse.ArgumentTypeError(
+            f'--reference wants LABEL=MS with MS > 0 (ms per frame), got '
+            f'{text!r}')
+    return {label: ms}
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
@@ -54,13 +72,18 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     parser.add_argument('--no-isolate', action='store_true',
                         help='measure in this process (CPU memory peaks of '
                         'later configs are then less exact)')
+    parser.add_argument('--reference', type=reference, action='append',
+                        default=[], metavar='LABEL=MS',
+                        help='a time measured elsewhere, ms per frame, shown '
+                        'as a table row (repeatable)')
     parser.add_argument('--json', action='store_true',
                         help='print one JSON object (the table goes to '
                         'stderr)')
     return parser.parse_args(argv)
 
 
-def main(argv: Optional[List[str]] = None) -> None:
+def main(argv: Optional[List[str]] = None) -> int:
+    """Run the tool; returns the exit code (errors exit with a message)."""
     args = parse_args(argv)
     if args.json:
         route_logs_to_stderr()
@@ -76,13 +99,15 @@ def main(argv: Optional[List[str]] = None) -> None:
             isolate=not args.no_isolate)
     except (ValueError, RuntimeError) as exc:
         raise SystemExit(f'benchmark: {exc}') from None
-    table = benchmark_table(report)
+    references = {k: v for ref in args.reference for k, v in ref.items()}
+    table = benchmark_table(report, references)
     if args.json:
         print(table, file=sys.stderr)
         print(json.dumps(report, indent=2))
     else:
         print(table)
+    return 0
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -1,17 +1,21 @@
 """Throughput of the data side: synthetic generator and dataset loader.
 
     python tools/benchmark_data.py [--frames 60] [--workers 2]
-        [--batches 10] [--batch-size 8] [--real ../shared/data/carla_sample]
+        [--batches 10] [--batch-size 8] [--real ROUTES_DIR]
+        [--real-route Town10_tiny]
 
 Prints a table: generator frames/s on one core (render only, and render +
 write of all modalities) and loader samples/s through a DataLoader with
-``--workers`` workers (synthetic data, and the real route when present).
+``--workers`` workers (synthetic data, and with ``--real`` one route of a
+folder of real routes).
 """
 import argparse
 import os
 import os.path as osp
+import sys
 import tempfile
 import time
+from typing import List, Optional
 
 import torch
 from mmengine.dataset import DefaultSampler, pseudo_collate
@@ -24,18 +28,22 @@ from skge_mm.datasets.synthetic import SyntheticWorld, make_synthetic_dataset
 
 PIPELINE = [dict(type='LoadCarlaRGB'), dict(type='LoadCarlaDepth'),
             dict(type='LoadCarlaSemantic'), dict(type='LoadCarlaLidar'),
-            dict(type='LidarToHistogram'), dict(type='CenterCrop256'),
-            dict(type='SegTagsToOneHot'), dict(type='PackDrivingInputs')]
+            dict(type='LidarToHistogram'), dict(type='CarlaCenterCrop'),
+            dict(type='PackDrivingInputs')]
 
 
-def parse_args():
+def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--frames', type=int, default=60)
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--batches', type=int, default=10)
     parser.add_argument('--batch-size', type=int, default=8)
-    parser.add_argument('--real', default='../shared/data/carla_sample')
-    return parser.parse_args()
+    parser.add_argument('--real', metavar='ROUTES_DIR', default=None,
+                        help='also time the loader on a folder of real '
+                        'routes (docs/data.md#dataset-layout)')
+    parser.add_argument('--real-route', default='Town10_tiny',
+                        help='the route of --real to load')
+    return parser.parse_args(argv)
 
 
 def render_fps(frames: int) -> float:
@@ -84,8 +92,12 @@ def _cycle(loader, n: int):
                 return
 
 
-def main():
-    args = parse_args()
+def main(argv: Optional[List[str]] = None) -> int:
+    """Measure and print the table; returns the exit code (0)."""
+    args = parse_args(argv)
+    if args.real and not osp.isdir(osp.join(args.real, args.real_route)):
+        raise SystemExit(f'benchmark_data: --real {args.real} holds no '
+                         f'route folder {args.real_route!r}')
     init_default_scope('mmseg')
     torch.set_num_threads(1)
     rows = [('generator: render camera + LiDAR (1 core)', 'frames/s',
@@ -97,20 +109,21 @@ def main():
                      'samples/s', loader_sps(tmp, 'Synth01_tiny',
                                              args.workers, args.batches,
                                              args.batch_size)))
-        if osp.isdir(osp.join(args.real, 'Town10_tiny')):
+        if args.real:
             os.environ.setdefault('SKGE_MM_CACHE_DIR',
                                   osp.join(tmp, 'cache'))
-            rows.append((f'loader: real route, {args.workers} workers',
-                         'samples/s', loader_sps(args.real, 'Town10_tiny',
-                                                 args.workers, args.batches,
-                                                 args.batch_size)))
+            rows.append((f'loader: real route {args.real_route}, '
+                         f'{args.workers} workers', 'samples/s',
+                         loader_sps(args.real, args.real_route, args.workers,
+                                    args.batches, args.batch_size)))
     width = max(len(r[0]) for r in rows)
     lines = [f'{"what":<{width}} | {"value":>8} | unit',
              f'{"-" * width}-|-{"-" * 8}-|-{"-" * 9}']
     lines += [f'{name:<{width}} | {value:8.1f} | {unit}'
               for name, unit, value in rows]
     print_log('\n' + '\n'.join(lines), 'current')
+    return 0
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -8,8 +8,9 @@ give the same grid.
 """
 import argparse
 import json
+import sys
 import time
-from typing import Callable, Dict
+from typing import Callable, Dict, List, Optional
 
 import torch
 from mmengine.logging import print_log
@@ -20,7 +21,7 @@ from skge_mm.models.view_transforms import SDCBEV
 
 def x13_gen_top_view_sc(depth01: Tensor, semseg: Tensor, fx: float = 160.0,
                         cover_area: float = 64.0) -> Tensor:
-    """x13's SDC as released (x13 spec §3), kept slow on purpose.
+    """x13's SDC as released (docs/models.md#sdc-bev), kept slow on purpose.
 
     Args:
         depth01: ``[B, 1, H, W]`` depth normalised to 0..1 (x 1000 = metres).
@@ -62,14 +63,15 @@ def time_ms(fn: Callable[[], Tensor], repeats: int, device: str) -> float:
     return sorted(times)[len(times) // 2]
 
 
-def main() -> None:
+def main(argv: Optional[List[str]] = None) -> int:
+    """Time both, print the table; returns 0 (1 if the grids differ)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--batch', type=int, default=1)
     parser.add_argument('--size', type=int, default=256)
     parser.add_argument('--repeats', type=int, default=50)
     parser.add_argument('--device', default='cpu')
     parser.add_argument('--json', help='also write the results here')
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
 
     gen = torch.Generator().manual_seed(0)
     shape = (args.batch, 23, args.size, args.size)
@@ -96,7 +98,8 @@ def main() -> None:
         with open(args.json, 'w') as f:
             json.dump(dict(results, identical=same, batch=args.batch), f,
                       indent=2)
+    return 0 if same else 1
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

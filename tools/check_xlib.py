@@ -25,8 +25,8 @@ import json
 import sys
 from typing import List, Optional
 
-from skge_mm.benchmarking import compare_xlib, xlib_table
-from skge_mm.benchmarking.console import route_logs_to_stderr
+from skge_mm.benchmarking import route_logs_to_stderr
+from skge_mm.verification import compare_xlib, xlib_table
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
@@ -52,6 +52,7 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
+    """Run the check; returns the exit code (0 pass, 1 fail, 2 bad use)."""
     args = parse_args(argv)
     if args.json:
         route_logs_to_stderr()

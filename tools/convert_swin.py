@@ -12,6 +12,7 @@ timm / official / mmseg Swin. Loaded with ``weights_only=True``; written with
 by parameter order, which differs between the libraries).
 """
 import argparse
+import sys
 from typing import Dict, List, Optional
 
 import torch
@@ -39,7 +40,8 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def main(argv: Optional[List[str]] = None) -> None:
+def main(argv: Optional[List[str]] = None) -> int:
+    """Convert, print a summary; returns 0 (errors exit with a message)."""
     args = parse_args(argv)
     src = safe_torch_load(args.src, map_location='cpu')
     if not isinstance(src, dict):
@@ -63,7 +65,8 @@ def main(argv: Optional[List[str]] = None) -> None:
     dropped = sorted(set(src) - set(out))
     if dropped:
         print(f'  checkpoint entries dropped: {dropped}')
+    return 0
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

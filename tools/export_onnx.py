@@ -19,6 +19,7 @@ value.
 import argparse
 import logging
 import sys
+from typing import List, Optional
 
 from mmengine.logging import print_log
 
@@ -26,7 +27,7 @@ from skge_mm.deploy import (DEFAULT_OPSET, EXPORTERS, ExportFailedError,
                             export_driver, format_parity)
 
 
-def parse_args():
+def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         description='Export a driving model to ONNX and check its parity')
     parser.add_argument('config', help='model config file')
@@ -44,11 +45,12 @@ def parse_args():
                         help='static batch size of the graph')
     parser.add_argument('--seed', type=int, default=0,
                         help='seed of the random weights and test inputs')
-    return parser.parse_args()
+    return parser.parse_args(argv)
 
 
-def main() -> int:
-    args = parse_args()
+def main(argv: Optional[List[str]] = None) -> int:
+    """Export and check; returns the exit code (see the module docstring)."""
+    args = parse_args(argv)
     try:
         report = export_driver(args.config, args.checkpoint, args.out,
                                opset=args.opset, atol=args.atol,
@@ -57,7 +59,7 @@ def main() -> int:
     except ExportFailedError as err:
         print_log(f'{args.config}: {err}', 'current', level=logging.ERROR)
         return 2
-    print_log('ONNX Runtime vs PyTorch:\n' + format_parity(report), 'current')
+    print(format_parity(report))
     return 0 if report.passed else 1
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from skge_mm.datasets.carla_io import decode_depth
 from skge_mm.datasets.ego_frame import to_ego_frame
-from skge_mm.datasets.transforms import CenterCrop256, PackDrivingInputs
+from skge_mm.datasets.transforms import CarlaCenterCrop, PackDrivingInputs
 from .route_planner import GPS_MEAN, GPS_SCALE, gps_to_metres
 
 #: x13's sensor ids (see :func:`x13_sensor_rig`)
@@ -172,7 +172,7 @@ def local_target(target_xy: np.ndarray, frame: SensorFrame) -> np.ndarray:
 class ModelInputBuilder:
     """:class:`SensorFrame` + route node → one sample of the data contract.
 
-    Crops RGB and depth with the dataset's ``CenterCrop256`` and packs them
+    Crops RGB and depth with the dataset's ``CarlaCenterCrop`` and packs them
     with ``PackDrivingInputs``, giving ``dict(inputs=dict(rgb=uint8 [3, S,
     S], depth=float32 [1, S, S] metres), data_samples=DrivingDataSample)``
     with ``target_point`` float32 [2], ``speed`` and ``command``.
@@ -182,7 +182,7 @@ class ModelInputBuilder:
     """
 
     def __init__(self, crop_size: int = 256) -> None:
-        self.crop = CenterCrop256(size=crop_size, keys=('rgb', 'depth'))
+        self.crop = CarlaCenterCrop(size=crop_size, keys=('rgb', 'depth'))
         self.pack = PackDrivingInputs(meta_keys=('frame', 'img_shape'))
 
     def __call__(self, frame: SensorFrame, target_xy: np.ndarray,

@@ -1,4 +1,6 @@
-"""Build an ``SKGEDriver`` from a config file, optionally re-windowed."""
+"""Build an ``SKGEDriver`` from a config file with random weights,
+optionally with another Swin window (benchmarks and the cross-library
+check)."""
 from typing import Any, Dict, Optional
 
 from mmengine.config import Config
@@ -66,10 +68,3 @@ def build_driver(config: str, window_size: Optional[int] = None) -> nn.Module:
         The model in eval mode, on the CPU, float32.
     """
     return MODELS.build(load_model_config(config, window_size)).eval()
-
-
-def swin_backbones(model: nn.Module) -> Dict[str, nn.Module]:
-    """Every ``SKGESwin`` in ``model`` by module name (e.g.
-    ``'bev_encoder.backbone'``), in module order."""
-    return {name: module for name, module in model.named_modules()
-            if type(module).__name__ == 'SKGESwin'}

@@ -1,18 +1,39 @@
 """Run each benchmark measurement in a fresh Python process."""
+import argparse
 import json
 import os
 import os.path as osp
 import subprocess
 import sys
 import tempfile
-from typing import Dict, List, Sequence
+from typing import Dict, List, Optional, Sequence
 
 from tqdm import tqdm
 
-from .driver_benchmark import BenchmarkSettings, benchmark_driver
+from .settings import BenchmarkSettings
+from .timing import benchmark_driver
 
-#: module run with ``python -m`` for one measurement
-WORKER_MODULE = 'skge_mm.benchmarking.isolated_worker'
+#: the child's program: :func:`worker_main` on the rest of its arguments
+WORKER_CODE = ('from skge_mm.benchmarking.isolated_run import worker_main; '
+               'worker_main()')
+
+
+def worker_main(argv: Optional[List[str]] = None) -> None:
+    """The child process: one measurement, written as JSON to ``--out``.
+
+    ``python -c WORKER_CODE --config C --variant V --settings '{...}'
+    --out result.json``
+    """
+    parser = argparse.ArgumentParser(prog='benchmark worker')
+    parser.add_argument('--config', required=True)
+    parser.add_argument('--variant', required=True)
+    parser.add_argument('--settings', required=True, help='JSON object')
+    parser.add_argument('--out', required=True)
+    args = parser.parse_args(argv)
+    settings = BenchmarkSettings(**json.loads(args.settings))
+    result = benchmark_driver(args.config, settings, args.variant)
+    with open(args.out, 'w') as f:
+        json.dump(result, f)
 
 
 def run_isolated(config: str, settings: BenchmarkSettings,
@@ -26,7 +47,7 @@ def run_isolated(config: str, settings: BenchmarkSettings,
     """
     with tempfile.TemporaryDirectory() as tmp:
         out = osp.join(tmp, 'result.json')
-        cmd = [sys.executable, '-m', WORKER_MODULE, '--config', config,
+        cmd = [sys.executable, '-c', WORKER_CODE, '--config', config,
                '--variant', variant, '--settings',
                json.dumps(settings.to_dict()), '--out', out]
         proc = subprocess.run(cmd, capture_output=True, text=True,
@@ -67,7 +88,7 @@ def run_benchmarks(configs: Sequence[str],
     Args:
         configs: config files; the first is the reference of the ratios.
         settings: shared settings (validated here, before any child runs).
-        variants: from :func:`~.driver_benchmark.variants_for`.
+        variants: from :func:`~.settings.variants_for`.
         isolate: one child process per (config, variant); in-process
             otherwise (CPU peaks are then only exact where the kernel lets
             :class:`~.memory_meter.PeakMemory` reset the mark, and freed
@@ -75,7 +96,7 @@ def run_benchmarks(configs: Sequence[str],
 
     Returns:
         ``dict(settings=..., isolated=..., results=[...])``, each result
-        as :func:`~.driver_benchmark.benchmark_driver` plus the ratios.
+        as :func:`~.timing.benchmark_driver` plus the ratios.
     """
     settings.validate()
     runs = [(config, variant) for config in configs for variant in variants]

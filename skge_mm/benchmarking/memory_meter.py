@@ -1,4 +1,6 @@
 """Peak memory of a block of work: CUDA allocator peak or process RSS peak."""
+import ctypes
+import ctypes.util
 import re
 from typing import Optional
 
@@ -15,6 +17,17 @@ def _proc_status_kib(field: str) -> Optional[int]:
     except OSError:
         return None
     return int(match.group(1)) if match else None
+
+
+def _release_free_heap() -> None:
+    """Hand glibc's free heap pages back to the kernel (``malloc_trim``), so
+    a block reusing memory freed earlier in the process faults it in again
+    and shows in the RSS; a no-op without glibc."""
+    name = ctypes.util.find_library('c')
+    try:
+        ctypes.CDLL(name).malloc_trim(0)
+    except (OSError, AttributeError, TypeError):
+        pass
 
 
 def _reset_rss_peak() -> bool:
@@ -36,9 +49,11 @@ class PeakMemory:
     before, e.g. nothing when started before the model is built).
     CPU: the process's RSS high-water mark (``VmHWM``) minus its RSS at
     :meth:`start`; the mark is reset at :meth:`start` where the kernel
-    allows it. Without a reset, an earlier larger peak in the same process
-    hides this one, so :attr:`valid` is False and :meth:`peak_mb` None;
-    run each measurement in a fresh process to be safe (see
+    allows it, after the C allocator's free pages are released (memory
+    freed earlier in the process would otherwise be reused without
+    raising the RSS). Without a reset, an earlier larger peak in the same
+    process hides this one, so :attr:`valid` is False and :meth:`peak_mb`
+    None; run each measurement in a fresh process to be safe (see
     ``run_isolated``).
 
     Args:
@@ -63,6 +78,7 @@ class PeakMemory:
             self._base = float(torch.cuda.memory_allocated())
             self.valid = True
         else:
+            _release_free_heap()
             self.valid = _reset_rss_peak()
             rss = _proc_status_kib('VmRSS')
             self.valid = self.valid and rss is not None

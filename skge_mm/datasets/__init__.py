@@ -5,13 +5,13 @@ from .ego_frame import to_ego_frame
 from .synthetic import SyntheticWorld, make_synthetic_dataset
 from .synthetic_carla_dataset import (SyntheticCarlaDataset,
                                       ensure_synthetic_data)
-from .transforms import (CenterCrop256, LidarToHistogram, LoadCarlaDepth,
-                         LoadCarlaLidar, LoadCarlaRGB, LoadCarlaSemantic,
-                         PackDrivingInputs, SegTagsToOneHot)
+from .transforms import (CarlaCenterCrop, CenterCrop256, LidarToHistogram,
+                         LoadCarlaDepth, LoadCarlaLidar, LoadCarlaRGB,
+                         LoadCarlaSemantic, PackDrivingInputs)
 
 __all__ = ['CarlaTransFuserDataset', 'SyntheticCarlaDataset',
            'SyntheticWorld', 'make_synthetic_dataset', 'ensure_synthetic_data',
            'CarlaDataError', 'to_ego_frame',
            'LoadCarlaRGB', 'LoadCarlaDepth', 'LoadCarlaSemantic',
-           'LoadCarlaLidar', 'CenterCrop256', 'SegTagsToOneHot',
+           'LoadCarlaLidar', 'CarlaCenterCrop', 'CenterCrop256',
            'LidarToHistogram', 'PackDrivingInputs']

@@ -4,20 +4,18 @@ Not imported by ``import skge_mm`` (it needs ``onnx`` and ``onnxruntime``);
 import ``skge_mm.deploy`` explicitly.
 """
 from .driver_tensor_module import (BINARY_OUTPUTS, INPUT_NAMES, OUTPUT_NAMES,
-                                   DriverTensorModule, example_inputs)
+                                   DriverTensorModule)
 from .export_driver import NO_CHECKPOINT, export_driver
 from .onnx_export import (DEFAULT_OPSET, EXPORTERS, ExportFailedError,
-                          export_onnx,
-                          resolve_exporter, written_opset)
-from .onnx_parity import (AFTER_SDC, OutputParity, ParityReport, check_parity,
-                          format_parity, heads_on_sdc, run_onnxruntime,
-                          seg_argmax_flips)
+                          export_onnx, resolve_exporter, written_opset)
+from .onnx_parity import (AFTER_SDC, ON_ONNX_SDC, SEG_ARGMAX, ParityReport,
+                          check_parity, format_parity, heads_on_sdc,
+                          run_onnxruntime)
 
 __all__ = [
     'BINARY_OUTPUTS', 'INPUT_NAMES', 'OUTPUT_NAMES', 'DriverTensorModule',
-    'example_inputs', 'NO_CHECKPOINT', 'export_driver', 'DEFAULT_OPSET',
-    'EXPORTERS', 'ExportFailedError', 'export_onnx', 'resolve_exporter', 'written_opset',
-    'AFTER_SDC', 'OutputParity', 'ParityReport',
-    'check_parity', 'format_parity', 'heads_on_sdc', 'run_onnxruntime',
-    'seg_argmax_flips'
+    'NO_CHECKPOINT', 'export_driver', 'DEFAULT_OPSET', 'EXPORTERS',
+    'ExportFailedError', 'export_onnx', 'resolve_exporter', 'written_opset',
+    'AFTER_SDC', 'ON_ONNX_SDC', 'SEG_ARGMAX', 'ParityReport', 'check_parity',
+    'format_parity', 'heads_on_sdc', 'run_onnxruntime'
 ]

@@ -1,7 +1,6 @@
 """The driving model's tensor mode as a positional module, for exporters."""
-from typing import Dict, Tuple
+from typing import Tuple
 
-import torch
 from torch import Tensor, nn
 
 from skge_mm.models.segmentors import TENSOR_OUTPUTS
@@ -12,8 +11,6 @@ INPUT_NAMES = ('rgb', 'depth', 'target_point', 'speed')
 OUTPUT_NAMES = TENSOR_OUTPUTS
 #: the binary output (the SDC BEV grid); all others are continuous
 BINARY_OUTPUTS = ('sdc', )
-#: sky depth of the example inputs: far enough to fall outside the grid
-SKY_DEPTH_M = 1000.0
 
 
 class DriverTensorModule(nn.Module):
@@ -52,44 +49,3 @@ class DriverTensorModule(nn.Module):
     def forward(self, *inputs: Tensor) -> Tuple[Tensor, ...]:
         """Run the driver's tensor mode on the positional inputs."""
         return self.driver.forward_tensors(*inputs)
-
-
-def example_inputs(module: DriverTensorModule,
-                   batch_size: int = 1,
-                   image_size: Tuple[int, int] = (256, 256),
-                   seed: int = 0) -> Dict[str, Tensor]:
-    """Reproducible inputs in the data contract's units, keyed by name.
-
-    RGB is random 0..255 colour normalised by the driver's own data
-    preprocessor; depth is uniform 0.5..50 m with the top quarter of the
-    image at :data:`SKY_DEPTH_M` (sky: outside the BEV grid); the target
-    point lies 5..30 m ahead and up to 5 m to either side; speed is 0..8 m/s.
-
-    Args:
-        module: the wrapped driver.
-        batch_size: B.
-        image_size: camera crop ``(H, W)``, pixels (256 x 256 in the data
-            contract).
-        seed: torch generator seed.
-
-    Returns:
-        ``dict`` with the keys of ``module.input_names``, float32 tensors.
-    """
-    gen = torch.Generator().manual_seed(seed)
-    height, width = image_size
-    rgb = torch.randint(0, 256, (batch_size, 3, height, width),
-                        dtype=torch.uint8, generator=gen)
-    depth = 0.5 + 49.5 * torch.rand(batch_size, 1, height, width,
-                                    generator=gen)
-    depth[:, :, :height // 4] = SKY_DEPTH_M
-    side = 10.0 * torch.rand(batch_size, generator=gen) - 5.0
-    ahead = -5.0 - 25.0 * torch.rand(batch_size, generator=gen)
-    inputs = dict(
-        rgb=module.driver.data_preprocessor.normalize_rgb(rgb),
-        depth=depth,
-        target_point=torch.stack([side, ahead], dim=1),
-        speed=8.0 * torch.rand(batch_size, generator=gen))
-    if 'lidar' in module.input_names:
-        grid = module.driver.sdc.grid_size
-        inputs['lidar'] = torch.rand(batch_size, 2, grid, grid, generator=gen)
-    return inputs

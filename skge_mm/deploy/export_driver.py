@@ -5,7 +5,8 @@ import torch
 from mmengine.logging import print_log
 
 from skge_mm.agents.model_loading import build_driving_model
-from .driver_tensor_module import DriverTensorModule, example_inputs
+from skge_mm.testing.driving_inputs import synthetic_driving_inputs
+from .driver_tensor_module import DriverTensorModule
 from .onnx_export import DEFAULT_OPSET, export_onnx
 from .onnx_parity import ParityReport, check_parity
 
@@ -36,7 +37,8 @@ def export_driver(config: str,
             :func:`~skge_mm.deploy.onnx_export.export_onnx`).
         batch_size: static batch of the graph.
         image_size: camera crop ``(H, W)``, pixels.
-        seed: seed of the random weights and of the example inputs.
+        seed: seed of the random weights and of the synthetic inputs
+            (``skge_mm.testing.driving_inputs``).
 
     Returns:
         The :class:`~skge_mm.deploy.onnx_parity.ParityReport` of ONNX
@@ -48,6 +50,6 @@ def export_driver(config: str,
         print_log(f'export_driver: random weights (seed {seed})', 'current')
     driver = build_driving_model(config, checkpoint, device='cpu')
     module = DriverTensorModule(driver).eval()
-    inputs = example_inputs(module, batch_size, image_size, seed)
+    inputs = synthetic_driving_inputs(driver, batch_size, image_size, seed)
     export_onnx(module, inputs, out, opset, exporter)
     return check_parity(module, out, inputs, atol)

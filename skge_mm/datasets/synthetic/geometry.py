@@ -10,12 +10,6 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def rot2d(yaw: float) -> np.ndarray:
-    """2×2 rotation: local (forward, right) → world (x, y)."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s], [s, c]])
-
-
 def wrap_angle(angle):
     """Angle(s) wrapped to [-pi, pi)."""
     return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi

@@ -1,4 +1,8 @@
-"""x13's centre crop (x13 spec §2)."""
+"""x13's centre crop of the CARLA camera images.
+
+See docs/data.md#input-normalisation.
+"""
+import warnings
 from typing import Sequence
 
 from mmcv.transforms import BaseTransform
@@ -6,7 +10,7 @@ from mmseg.registry import TRANSFORMS
 
 
 @TRANSFORMS.register_module()
-class CenterCrop256(BaseTransform):
+class CarlaCenterCrop(BaseTransform):
     """Exact centre crop of every image key to ``size`` × ``size``.
 
     Start row ``H // 2 - size // 2``, start column ``W // 2 - size // 2``:
@@ -31,8 +35,9 @@ class CenterCrop256(BaseTransform):
             img = results[key]
             height, width = img.shape[:2]
             if height < self.size or width < self.size:
-                raise ValueError(f'CenterCrop256: {key!r} is {width}x{height}'
-                                 f', smaller than {self.size}')
+                raise ValueError(f'{type(self).__name__}: {key!r} is '
+                                 f'{width}x{height}, smaller than '
+                                 f'{self.size}')
             top = height // 2 - self.size // 2
             left = width // 2 - self.size // 2
             results[key] = img[top:top + self.size, left:left + self.size]
@@ -41,3 +46,20 @@ class CenterCrop256(BaseTransform):
 
     def __repr__(self) -> str:
         return f'{type(self).__name__}(size={self.size}, keys={self.keys})'
+
+
+@TRANSFORMS.register_module()
+class CenterCrop256(CarlaCenterCrop):
+    """Deprecated name of :class:`CarlaCenterCrop` (it crops to any
+    ``size``); same arguments and output. Warns once per process."""
+
+    _warned = False
+
+    def __init__(self, *args, **kwargs) -> None:
+        if not CenterCrop256._warned:
+            CenterCrop256._warned = True
+            warnings.warn(
+                "transform 'CenterCrop256' is deprecated: use "
+                "dict(type='CarlaCenterCrop', size=...) (same arguments)",
+                FutureWarning, stacklevel=2)
+        super().__init__(*args, **kwargs)

@@ -9,7 +9,7 @@ from torch import nn
 
 from .swin_mmseg_impl import MMSegSwinStages
 from .swin_pretrained import load_swin_checkpoint
-from .swin_spec import SwinSpec
+from .swin_spec import SwinSpec, SwinStages
 from .swin_timm_impl import TimmSwinStages
 
 #: Swin v1 variants (Liu et al. 2021, Table 1)
@@ -22,7 +22,8 @@ SWIN_ARCHS: Dict[str, Dict[str, Tuple[int, ...]]] = {
     'large': dict(embed_dims=192, depths=(2, 2, 18, 2),
                   num_heads=(6, 12, 24, 48)),
 }
-_IMPLS = {'timm': TimmSwinStages, 'mmseg': MMSegSwinStages}
+#: the Swin impls (:class:`~.swin_spec.SwinStages`) by ``impl`` name
+_IMPLS = {cls.layout: cls for cls in (TimmSwinStages, MMSegSwinStages)}
 
 
 @MODELS.register_module()
@@ -41,14 +42,16 @@ class SKGESwin(BaseModule):
     Window 7 at 256 is allowed for fidelity to the paper, but no stage grid
     (64/32/16/8) divides by 7 and the libraries then diverge by O(0.1-1) per
     stage: mmseg pads each stage to a multiple of 7 and then shifts, timm
-    shifts and then pads, so its mask misses the wrap-around seam (timm issue
-    #2438, ``docs/swin_xlib.md`` §0, §2.3). Window 8 is also cheaper (Swin-T
-    5.9 vs 7.3 GMACs).
+    shifts and then pads, so its mask misses the wrap-around seam
+    (huggingface/pytorch-image-models#2438, docs/cross_library.md#window-7).
+    Window 8 is also cheaper (Swin-T 5.9 vs 7.3 GMACs).
 
     The mmseg impl crashes under ``.half()`` / ``.bfloat16()`` (its shift
     mask is float32); use autocast (``AmpOptimWrapper``) for both impls. The
     timm impl only accepts ``img_size`` x ``img_size`` inputs; mmseg pads
-    other sizes.
+    other sizes. Each impl owns such library details behind
+    :class:`~.swin_spec.SwinStages` (patch embedding, input sizes, stage
+    modules); this class holds none.
 
     Stages after ``max(out_indices)`` are not built.
 
@@ -82,6 +85,9 @@ class SKGESwin(BaseModule):
     Attributes:
         out_channels (List[int]): channels of each output.
         strides (List[int]): input pixels per output cell (4, 8, 16, 32).
+        feature_info (List[dict]): timm-style, one per output:
+            ``dict(num_chs=channels, reduction=stride, module=name)`` with
+            ``name`` the module producing it (``'swin.norm{i}'``).
 
     Shapes:
         input [B, in_channels, img_size, img_size] (float) → tuple of
@@ -138,7 +144,11 @@ class SKGESwin(BaseModule):
         self.out_channels: List[int] = [
             spec['embed_dims'] * 2**i for i in out_indices]
         self.strides: List[int] = [patch_size * 2**i for i in out_indices]
-        self.swin = _IMPLS[impl](SwinSpec(
+        self.feature_info: List[Dict] = [
+            dict(num_chs=ch, reduction=stride, module=f'swin.norm{i}')
+            for ch, stride, i in zip(self.out_channels, self.strides,
+                                     out_indices)]
+        self.swin: SwinStages = _IMPLS[impl](SwinSpec(
             in_channels=in_channels, img_size=img_size,
             patch_size=patch_size, embed_dims=spec['embed_dims'],
             depths=tuple(spec['depths'][:num_stages]),
@@ -153,7 +163,7 @@ class SKGESwin(BaseModule):
         cfg = self.init_cfg
         if isinstance(cfg, dict) and cfg.get('type') == 'Pretrained':
             load_swin_checkpoint(
-                self.swin, self.impl, cfg['checkpoint'],
+                self.swin, cfg['checkpoint'],
                 in_channels=self.in_channels, window_size=self.window_size,
                 prefix=cfg.get('prefix'))
         elif cfg is not None:
@@ -168,8 +178,7 @@ class SKGESwin(BaseModule):
     @property
     def patch_embed_conv(self) -> nn.Conv2d:
         """The first layer: Conv2d(in_channels, embed_dims, patch, patch)."""
-        embed = self.swin.patch_embed
-        return embed.proj if self.impl == 'timm' else embed.projection
+        return self.swin.patch_embed_conv
 
     def _frozen_modules(self) -> List[nn.Module]:
         if self.frozen_stages < 0:
@@ -198,9 +207,5 @@ class SKGESwin(BaseModule):
             raise ValueError(f'SKGESwin: expected input [B, '
                              f'{self.in_channels}, H, W], got '
                              f'{list(x.shape)}')
-        size = (self.img_size, self.img_size)
-        if self.impl == 'timm' and tuple(x.shape[-2:]) != size:
-            raise ValueError(f'SKGESwin (timm): input must be '
-                             f'{self.img_size}x{self.img_size} (img_size), '
-                             f'got {list(x.shape[-2:])}')
+        self.swin.check_input_size(*x.shape[-2:])
         return self.swin(x)

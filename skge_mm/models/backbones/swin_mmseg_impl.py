@@ -26,15 +26,19 @@ class MMSegSwinStages(SwinTransformer):
     The shift mask is built in float32, so ``.half()`` / ``.bfloat16()``
     crash ("expected m1 and m2 to have the same dtype"); autocast works.
 
+    Implements :class:`~.swin_spec.SwinStages`.
+
     Args:
         spec: the hyper-parameters (:class:`SwinSpec`); any input size runs
-            (padding to a multiple of the window, ``docs/swin_xlib.md``
-            §1.3).
+            (padding to a multiple of the window,
+            docs/cross_library.md#window-7).
 
     Shapes:
         input [B, C, H, W] → tuple of [B, embed_dims * 2**i,
         H / (patch_size * 2**i), ...] for i in out_indices.
     """
+
+    layout = 'mmseg'
 
     def __init__(self, spec: SwinSpec) -> None:
         super().__init__(
@@ -67,6 +71,14 @@ class MMSegSwinStages(SwinTransformer):
     def train(self, mode: bool = True) -> 'MMSegSwinStages':
         """``nn.Module.train`` (returns self, unlike mmseg's)."""
         return nn.Module.train(self, mode)
+
+    @property
+    def patch_embed_conv(self) -> nn.Conv2d:
+        """The first layer: Conv2d(in_channels, embed_dims, patch, patch)."""
+        return self.patch_embed.projection
+
+    def check_input_size(self, height: int, width: int) -> None:
+        """Any size runs: mmseg pads to the patch and window multiples."""
 
     def forward(self, x: torch.Tensor) -> Tuple[torch.Tensor, ...]:
         """[B, C, H, W] → tuple of normalised NCHW stage maps."""

@@ -3,9 +3,9 @@
 Everything is brought to the timm layout first, adapted there once (input
 channels with ``timm.models.adapt_input_conv``, relative-position tables with
 timm's BEiT-style ``resize_rel_pos_bias_table``) and only then converted to
-the target layout, so both impls receive identical tensors
-(``docs/swin_xlib.md`` §1.3, §6: mmseg's own bicubic table resize differs
-from timm's by up to 1.4).
+the target layout, so both impls receive identical tensors (mmseg's own
+bicubic table resize differs from timm's by up to 1.4;
+docs/cross_library.md#weight-conversion).
 """
 from typing import Dict, Optional
 
@@ -89,15 +89,15 @@ def _adapt(sub: Dict[str, torch.Tensor], in_channels: int, window_size: int,
                   f'to window {window_size}', logger='current')
 
 
-def load_swin_checkpoint(swin: nn.Module, impl: str, filename: str,
-                         in_channels: int, window_size: int,
+def load_swin_checkpoint(swin: nn.Module, filename: str, in_channels: int,
+                         window_size: int,
                          prefix: Optional[str] = None) -> None:
     """Load ``filename`` into ``swin`` (a ``TimmSwinStages`` or
     ``MMSegSwinStages``), logging missing and unexpected keys.
 
     Args:
-        swin: the library model inside ``SKGESwin``.
-        impl: ``'timm'`` or ``'mmseg'``, the layout of ``swin``.
+        swin: the library model inside ``SKGESwin``; its ``layout``
+            (``'timm'`` or ``'mmseg'``) is the key layout loaded.
         filename: local checkpoint (timm, official or mmseg format; a plain
             state dict or one under ``state_dict`` / ``model``).
         in_channels: the model's input channels.
@@ -113,7 +113,8 @@ def load_swin_checkpoint(swin: nn.Module, impl: str, filename: str,
                        filename, prefix)
     sub = _to_timm_layout(sub)
     _adapt(sub, in_channels, window_size, filename)
-    if impl == 'mmseg':
+    layout = swin.layout
+    if layout == 'mmseg':
         sub = swin_timm_to_mmseg(sub)
     own = swin.state_dict()
     wrong = [f'{k}: file {tuple(v.shape)} vs model {tuple(own[k].shape)}'
@@ -122,6 +123,6 @@ def load_swin_checkpoint(swin: nn.Module, impl: str, filename: str,
         raise ValueError(f'{filename}: shape mismatch for '
                          + '; '.join(wrong))
     missing, unexpected = swin.load_state_dict(sub, strict=False)
-    print_log(f'Loaded Swin weights from {filename} ({impl} layout); '
+    print_log(f'Loaded Swin weights from {filename} ({layout} layout); '
               f'missing: {missing or "none"}; unexpected: '
               f'{unexpected or "none"}', logger='current')

@@ -1,6 +1,10 @@
-"""The hyper-parameters both Swin impls of ``SKGESwin`` are built from."""
+"""What both Swin impls of ``SKGESwin`` share: the hyper-parameters they are
+built from (:class:`SwinSpec`) and the small interface ``SKGESwin`` uses
+(:class:`SwinStages`), so that no library branch leaks into it."""
 from dataclasses import dataclass
-from typing import Tuple
+from typing import List, Protocol, Tuple
+
+from torch import Tensor, nn
 
 
 @dataclass(frozen=True)
@@ -9,8 +13,9 @@ class SwinSpec:
 
     Args:
         in_channels: input channels C.
-        img_size: input side (timm checks inputs are img_size x img_size;
-            mmseg only uses it for absolute position embeddings, unused).
+        img_size: input side (the timm impl accepts only img_size x
+            img_size inputs; mmseg pads any size, see
+            :meth:`SwinStages.check_input_size`).
         patch_size: patch-embedding stride.
         embed_dims: stage-1 width; stage i has embed_dims * 2**i channels.
         depths: blocks per built stage.
@@ -35,3 +40,37 @@ class SwinSpec:
     drop_path_rate: float
     out_indices: Tuple[int, ...]
     with_cp: bool
+
+
+class SwinStages(Protocol):
+    """The interface of one Swin impl (``TimmSwinStages``,
+    ``MMSegSwinStages``) as ``SKGESwin`` uses it.
+
+    Feature i is the output of stage i's blocks passed through the module
+    ``norm{i}`` (both impls name their output norms alike).
+
+    Attributes:
+        layout: ``'timm'`` or ``'mmseg'``: the state-dict key layout
+            (``skge_mm.models.utils.swin_convert``).
+        patch_embed: the patch embedding (frozen with ``frozen_stages=0``).
+        out_indices: 0-based stages returned.
+    """
+
+    layout: str
+    patch_embed: nn.Module
+    out_indices: Tuple[int, ...]
+
+    @property
+    def patch_embed_conv(self) -> nn.Conv2d:
+        """The first layer: Conv2d(in_channels, embed_dims, patch, patch)."""
+
+    def check_input_size(self, height: int, width: int) -> None:
+        """Raise ValueError (naming the impl) for an input size the impl
+        cannot run; do nothing otherwise."""
+
+    def stage_modules(self, stage: int) -> List[nn.Module]:
+        """Modules that feature ``stage`` (0-based) adds to feature
+        ``stage - 1``: the merge feeding it, its blocks, its output norm."""
+
+    def __call__(self, x: Tensor) -> Tuple[Tensor, ...]:
+        """[B, C, H, W] → tuple of normalised NCHW stage maps."""

@@ -16,7 +16,10 @@ class TimmSwinStages(nn.Module):
     ``SwinTransformer``; timm's final ``norm`` and ``head`` are dropped.
     Built with ``always_partition=True``: every odd block shifts, even where
     the stage grid equals the window (stage 4 at 256/window 8), which is
-    mmseg's behaviour (``docs/swin_xlib.md`` §0, §8).
+    mmseg's behaviour (docs/cross_library.md#numeric-agreement). Implements
+    :class:`~.swin_spec.SwinStages`; only ``img_size`` x ``img_size``
+    inputs run (timm's patch embedding and attention masks are built for
+    that grid).
 
     Args:
         spec: the hyper-parameters (:class:`SwinSpec`).
@@ -25,6 +28,8 @@ class TimmSwinStages(nn.Module):
         input [B, C, img_size, img_size] → tuple of [B, embed_dims * 2**i,
         img_size / (patch_size * 2**i), ...] for i in out_indices.
     """
+
+    layout = 'timm'
 
     def __init__(self, spec: SwinSpec) -> None:
         super().__init__()
@@ -37,11 +42,24 @@ class TimmSwinStages(nn.Module):
             attn_drop_rate=spec.attn_drop_rate,
             drop_path_rate=spec.drop_path_rate)
         full.set_grad_checkpointing(spec.with_cp)
+        self.img_size = spec.img_size
         self.patch_embed = full.patch_embed
         self.layers = full.layers
         self.out_indices = spec.out_indices
         for i in self.out_indices:
             self.add_module(f'norm{i}', nn.LayerNorm(spec.embed_dims * 2**i))
+
+    @property
+    def patch_embed_conv(self) -> nn.Conv2d:
+        """The first layer: Conv2d(in_channels, embed_dims, patch, patch)."""
+        return self.patch_embed.proj
+
+    def check_input_size(self, height: int, width: int) -> None:
+        """Only ``img_size`` x ``img_size`` runs (ValueError otherwise)."""
+        if (int(height), int(width)) != (self.img_size, self.img_size):
+            raise ValueError(f'SKGESwin (timm): input must be '
+                             f'{self.img_size}x{self.img_size} (img_size), '
+                             f'got {[int(height), int(width)]}')
 
     def forward(self, x: torch.Tensor) -> Tuple[torch.Tensor, ...]:
         """[B, C, H, W] → tuple of normalised NCHW stage maps."""

@@ -1,4 +1,7 @@
-"""torchvision EfficientNet-B3 / B1 as x13's encoders (x13 spec §4.1, §4.4)."""
+"""torchvision EfficientNet-B3 / B1 as x13's encoders.
+
+See docs/models.md#architecture.
+"""
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import torchvision
@@ -13,6 +16,7 @@ _ARCHS = {
     'b2': torchvision.models.efficientnet_b2,
     'b3': torchvision.models.efficientnet_b3,
 }
+
 
 @MODELS.register_module()
 class X13EfficientNet(BaseModule):
@@ -40,6 +44,13 @@ class X13EfficientNet(BaseModule):
 
     Inputs: float ``[B, in_channels, H, W]``. Returns a tuple of NCHW maps,
     one per ``out_indices`` entry, with ``out_channels`` / ``strides``.
+
+    Attributes:
+        out_channels (List[int]): channels of each output.
+        strides (List[int]): input pixels per output cell.
+        feature_info (List[dict]): timm-style, one per output:
+            ``dict(num_chs=channels, reduction=stride, module=name)`` with
+            ``name`` the tapped module (``'features.{i}'``).
     """
 
     def __init__(self,
@@ -77,6 +88,10 @@ class X13EfficientNet(BaseModule):
         self.out_channels: List[int] = [
             self._stage_channels(i) for i in out_indices]
         self.strides: List[int] = [self._stage_stride(i) for i in out_indices]
+        self.feature_info: List[Dict] = [
+            dict(num_chs=ch, reduction=stride, module=f'features.{i}')
+            for ch, stride, i in zip(self.out_channels, self.strides,
+                                     out_indices)]
 
     @property
     def last_layer_weight(self) -> str:

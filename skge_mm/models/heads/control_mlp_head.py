@@ -1,4 +1,4 @@
-"""Direct control MLP (x13 spec §4.7)."""
+"""Direct control MLP (docs/models.md#architecture)."""
 from typing import Dict, Optional
 
 from mmengine.model import BaseModule

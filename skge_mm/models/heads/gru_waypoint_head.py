@@ -1,4 +1,4 @@
-"""Autoregressive GRU waypoint decoder (x13 spec §4.6)."""
+"""Autoregressive GRU waypoint decoder (docs/models.md#architecture)."""
 from typing import Dict, Optional, Tuple
 
 import torch
@@ -13,8 +13,8 @@ class GRUWaypointHead(BaseModule):
 
     Starting from xy = (0, 0) and ``h = h0``, for each of the T steps:
     ``h = GRU([xy, target_point, speed], h)``, ``xy += delta(h + bias)``.
-    Ego frame (x13 spec §1.5): +x right, -y forward, metres; the waypoints
-    are 0.5 s apart.
+    Ego frame (docs/data.md#ego-frame): +x right, -y forward, metres; the
+    waypoints are 0.5 s apart.
 
     Args:
         hidden_channels: GRU hidden size (232).

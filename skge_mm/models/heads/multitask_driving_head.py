@@ -5,8 +5,8 @@ from mmengine.model import BaseModule
 from mmseg.registry import MODELS
 from torch import Tensor
 
+from ..necks.feature_fusion_neck import FUSION_CONV_WEIGHT, FeatureFusionNeck
 from .control_mlp_head import ControlMLPHead
-from .feature_fusion_neck import FUSION_CONV_WEIGHT, FeatureFusionNeck
 from .gru_waypoint_head import GRUWaypointHead
 from .traffic_state_head import TrafficStateHead
 
@@ -15,7 +15,7 @@ from .traffic_state_head import TrafficStateHead
 class MultiTaskDrivingHead(BaseModule):
     """Traffic-state head + fusion neck + GRU waypoints + control MLP.
 
-    Data flow (x13 spec §4.3-4.7)::
+    Data flow (docs/models.md#architecture)::
 
         flags, bias = traffic(rgb)                 # red light, stop sign
         h0 = fusion(rgb, bev)                      # fusion.conv: 1x1 conv

@@ -1,4 +1,7 @@
-"""Red-light / stop-sign head and its hidden-state bias (x13 spec §4.3)."""
+"""Red-light / stop-sign head and its hidden-state bias.
+
+See docs/models.md#architecture.
+"""
 from typing import Dict, Optional, Tuple
 
 from mmengine.model import BaseModule

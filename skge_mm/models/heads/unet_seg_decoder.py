@@ -1,4 +1,7 @@
-"""UNet-like semantic-segmentation decoder of x13 (x13 spec §4.2)."""
+"""UNet-like semantic-segmentation decoder of x13.
+
+See docs/models.md#architecture.
+"""
 from typing import Dict, Optional, Sequence, Tuple
 
 import torch

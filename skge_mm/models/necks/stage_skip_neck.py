@@ -15,8 +15,8 @@ def resize_to(x: torch.Tensor, size: Tuple[int, int]) -> torch.Tensor:
     Up-sampling: bilinear, ``align_corners=False``. Down-sampling by an
     integer factor: ``avg_pool2d`` with that factor (the exact box filter;
     bilinear would average only the central 2x2 pixels of each 4x4 / 8x8
-    block, ``docs/swin_xlib.md`` §5); other down-sampling: bilinear with
-    ``antialias=True``.
+    block, docs/models.md#skip-patterns); other down-sampling: bilinear
+    with ``antialias=True``.
     """
     # plain ints: a tracer (ONNX export) must see constants, not graph values
     in_h, in_w = (int(s) for s in x.shape[-2:])

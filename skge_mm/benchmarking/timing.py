@@ -1,89 +1,98 @@
-"""FPS, per-stage time and peak memory of one ``SKGEDriver`` config."""
+"""Time one ``SKGEDriver`` config: total, per stage, peak memory.
+
+:class:`StageTimer` times the five stages with module hooks;
+:func:`benchmark_driver` measures a whole config with random weights on
+synthetic inputs.
+"""
 import contextlib
 import os.path as osp
 import platform
 import time
-from dataclasses import asdict, dataclass
-from typing import Callable, Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Sequence
 
 import numpy as np
 import torch
 from torch import nn
 
+from skge_mm.testing.driving_inputs import synthetic_driving_inputs
 from .driver_build import build_driver
 from .memory_meter import PeakMemory
-from .stage_timer import DRIVER_STAGES, StageTimer, device_sync
-from .synthetic_inputs import synthetic_driving_inputs
+from .settings import DTYPES, VARIANTS, BenchmarkSettings
 
-#: autocast dtype per ``--dtype`` (None: plain float32)
-DTYPES: Dict[str, Optional[torch.dtype]] = {
-    'fp32': None, 'fp16': torch.float16, 'bf16': torch.bfloat16}
-#: the measured variants; ``variants_for`` picks them from the switches
-VARIANTS = ('eager', 'compile', 'channels-last', 'compile+channels-last')
+#: report name → ``SKGEDriver`` attribute, in forward order
+DRIVER_STAGES: Dict[str, str] = {
+    'encoder_a': 'rgb_encoder',
+    'seg_decoder': 'seg_decoder',
+    'sdc': 'sdc',
+    'encoder_b': 'bev_encoder',
+    'heads': 'head',
+}
 
 
-@dataclass
-class BenchmarkSettings:
-    """What to measure, shared by every config of one run.
+def device_sync(device: str) -> Callable[[], None]:
+    """A no-argument function that waits for ``device``'s queued work
+    (``torch.cuda.synchronize`` on CUDA, nothing on the CPU)."""
+    if torch.device(device).type == 'cuda':
+        return torch.cuda.synchronize
+    return lambda: None
+
+
+class StageTimer:
+    """Times the five driver stages with forward pre / post hooks.
+
+    Hooks sit on the stage modules (``DRIVER_STAGES``) themselves, so the
+    driver's own ``_forward`` runs unchanged; on CUDA each hook synchronises
+    first, so a stage's time covers its kernels. Stages compiled with
+    ``torch.compile`` stay timeable: the hooks run on the wrapper, outside
+    the compiled region. Use as a context manager; while it is active every
+    forward appends one time per stage.
 
     Args:
-        batch_size: frames per forward.
-        dtype: ``'fp32'``, ``'fp16'`` (CUDA only, autocast) or ``'bf16'``
-            (autocast, CPU or CUDA).
-        device: ``'cpu'`` or ``'cuda'``.
-        warmup: untimed forwards first (they also trigger compilation).
-        repeats: timed forwards; the total is their median.
-        threads: ``torch.set_num_threads`` (None: torch's default).
-        stages: also time the five stages (one extra hooked forward per
-            repeat; the total above comes from the un-hooked forwards).
-        size: input side in pixels (256).
-        seed: seed of the synthetic inputs.
+        model: an ``SKGEDriver`` (or anything with the stage attributes).
+        device: ``'cpu'`` or ``'cuda'``, for the synchronisation.
+
+    Attributes:
+        times_ms (Dict[str, List[float]]): per stage, one entry per forward,
+            milliseconds.
     """
 
-    batch_size: int = 1
-    dtype: str = 'fp32'
-    device: str = 'cpu'
-    warmup: int = 5
-    repeats: int = 20
-    threads: Optional[int] = None
-    stages: bool = True
-    size: int = 256
-    seed: int = 0
+    def __init__(self, model: nn.Module, device: str = 'cpu') -> None:
+        missing = [attr for attr in DRIVER_STAGES.values()
+                   if not isinstance(getattr(model, attr, None), nn.Module)]
+        if missing:
+            raise ValueError(f'StageTimer: {type(model).__name__} has no '
+                             f'stage module(s) {missing}')
+        self.model = model
+        self.sync = device_sync(device)
+        self.times_ms: Dict[str, List[float]] = {
+            name: [] for name in DRIVER_STAGES}
+        self._handles: List = []
+        self._started: Dict[str, float] = {}
 
-    def validate(self) -> 'BenchmarkSettings':
-        """Raise ValueError on an impossible combination; return self."""
-        if self.dtype not in DTYPES:
-            raise ValueError(f'dtype must be one of {list(DTYPES)}, got '
-                             f'{self.dtype!r}')
-        if self.device not in ('cpu', 'cuda'):
-            raise ValueError(f"device must be 'cpu' or 'cuda', got "
-                             f'{self.device!r}')
-        if self.device == 'cuda' and not torch.cuda.is_available():
-            raise ValueError('device cuda asked for, but torch sees no GPU '
-                             f'(torch {torch.__version__})')
-        if self.dtype == 'fp16' and self.device != 'cuda':
-            raise ValueError('fp16 autocast is only measured on CUDA; use '
-                             'bf16 on the CPU')
-        if self.batch_size < 1 or self.repeats < 1 or self.warmup < 0:
-            raise ValueError('batch_size and repeats must be >= 1, warmup '
-                             '>= 0')
+    def _hooks(self, name: str):
+        def before(module, args):
+            self.sync()
+            self._started[name] = time.perf_counter()
+
+        def after(module, args, output):
+            self.sync()
+            elapsed = time.perf_counter() - self._started.pop(name)
+            self.times_ms[name].append(elapsed * 1e3)
+
+        return before, after
+
+    def __enter__(self) -> 'StageTimer':
+        for name, attr in DRIVER_STAGES.items():
+            before, after = self._hooks(name)
+            module = getattr(self.model, attr)
+            self._handles += [module.register_forward_pre_hook(before),
+                              module.register_forward_hook(after)]
         return self
 
-    def to_dict(self) -> Dict:
-        """Plain dict (JSON-ready)."""
-        return asdict(self)
-
-
-def variants_for(compile_model: bool, channels_last: bool) -> List[str]:
-    """Eager always, then each requested switch alone, then both."""
-    variants = ['eager']
-    if compile_model:
-        variants.append('compile')
-    if channels_last:
-        variants.append('channels-last')
-    if compile_model and channels_last:
-        variants.append('compile+channels-last')
-    return variants
+    def __exit__(self, *exc) -> None:
+        for handle in self._handles:
+            handle.remove()
+        self._handles = []
 
 
 def summary_ms(values: Sequence[float]) -> Dict[str, float]:
@@ -172,10 +181,8 @@ def benchmark_driver(config: str,
     device = settings.device
     meter = PeakMemory(device).start()
     model = build_driver(config).to(device)
-    inputs = synthetic_driving_inputs(
-        settings.batch_size, settings.size, settings.seed,
-        with_lidar=bool(getattr(model.sdc, 'with_lidar', False)),
-        device=device)
+    inputs = synthetic_driving_inputs(model, settings.batch_size,
+                                      settings.size, settings.seed)
     prepare_variant(model, inputs, variant)
     dtype = DTYPES[settings.dtype]
     if dtype is not None:

@@ -1,4 +1,7 @@
-"""Fusion of the RGB and BEV bottlenecks into the GRU state (x13 §4.5)."""
+"""Fusion of the RGB and BEV bottlenecks into the GRU state.
+
+See docs/models.md#architecture.
+"""
 from typing import Dict, Optional
 
 import torch

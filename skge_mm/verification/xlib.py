@@ -1,14 +1,22 @@
-"""timm vs mmseg Swin drivers: same weights, same inputs, every stage."""
+"""timm vs mmseg Swin drivers: same weights, same inputs, every stage.
+
+The measurement behind ``tools/check_xlib.py``; see
+docs/cross_library.md#numeric-agreement (the rule) and
+docs/cross_library.md#window-7 (why window 7 fails at 256).
+"""
 from dataclasses import asdict, dataclass, field
 from typing import Dict, List, Optional, Tuple
 
 import torch
 from torch import Tensor, nn
 
+from skge_mm.benchmarking.driver_build import build_driver
 from skge_mm.models.utils import swin_mmseg_to_timm, swin_timm_to_mmseg
-from .driver_build import build_driver, swin_backbones
-from .synthetic_inputs import SKY_DEPTH_M, synthetic_driving_inputs
-from .weight_randomise import randomise_weights_
+from skge_mm.testing.driving_inputs import (SKY_DEPTH_M,
+                                            synthetic_driving_inputs)
+from skge_mm.utils.tensor_compare import (DiscreteDiff, TensorDiff, diff_table,
+                                          discrete_diff, judged_failures,
+                                          seg_argmax_flips, tensor_diff)
 
 #: converter from the source impl's layout into the other one
 _CONVERTERS = {'timm': swin_timm_to_mmseg, 'mmseg': swin_mmseg_to_timm}
@@ -17,45 +25,54 @@ PAD_SHIFT_ORDER = (
     'mmseg pads each stage to a multiple of the window and then applies '
     'the cyclic shift (pad-then-shift); timm shifts and then pads '
     '(shift-then-pad), so its shift mask misses the wrap-around seam and '
-    'tokens from opposite map edges attend to each other (timm issue '
-    '#2438, docs/swin_xlib.md section 0)')
+    'tokens from opposite map edges attend to each other '
+    '(huggingface/pytorch-image-models#2438; '
+    'docs/cross_library.md#window-7)')
 #: model outputs that are binary / integer, compared by counting cells
 _DISCRETE_OUTPUTS = ('sdc', )
+#: report name of the seg argmax comparison (the SDC's input)
+SEG_ARGMAX = 'seg argmax (SDC input)'
 
 
-@dataclass
-class TensorDiff:
-    """One continuous tensor of both models.
+@torch.no_grad()
+def randomise_weights_(model: nn.Module, seed: int = 0) -> nn.Module:
+    """Redraw the parameters that start at constants, in place, so that a
+    mis-mapped tensor shows up.
 
-    Attributes:
-        name: e.g. ``'bev_encoder.backbone stage 1'`` or ``'waypoints'``.
-        shape: the tensor's shape.
-        max_abs: ``max |a - b|``.
-        max_rel: ``max |a - b| / max |a|`` (relative to the tensor's scale;
-            an element-wise ratio would blow up at values near zero).
-        close: ``|a - b| <= atol + rtol |a|`` everywhere (``torch.allclose``).
+    Default initialisations leave LayerNorm / BatchNorm affines at 1 / 0,
+    biases at 0 and (in mmseg) the Swin relative-position tables at 0; a
+    converter that drops or swaps such tensors would still compare equal.
+    Drawn here: ``relative_position_bias_table`` ~ N(0, 1), every bias
+    ~ N(0, 0.2), every other 1-D parameter (norm weights) ~ N(1, 0.2).
+    Matrices and convolutions keep their (random) initialisation.
+
+    Args:
+        model: any module (a whole ``SKGEDriver`` works).
+        seed: seed of a private generator (the global RNG is untouched).
+
+    Returns:
+        ``model``.
     """
+    gen = torch.Generator().manual_seed(seed)
+    for name, param in model.named_parameters():
+        if 'relative_position_bias_table' in name:
+            mean, std = 0.0, 1.0
+        elif name.endswith('bias'):
+            mean, std = 0.0, 0.2
+        elif param.dim() == 1:
+            mean, std = 1.0, 0.2
+        else:
+            continue
+        noise = torch.randn(param.shape, generator=gen)
+        param.copy_(noise * std + mean)
+    return model
 
-    name: str
-    shape: List[int]
-    max_abs: float
-    max_rel: float
-    close: bool
 
-
-@dataclass
-class DiscreteDiff:
-    """A discrete quantity of both models: how many cells differ.
-
-    Attributes:
-        name: ``'seg argmax (SDC input)'`` or ``'sdc grid'``.
-        differing: cells (pixels / grid cells x channels) that differ.
-        total: cells compared.
-    """
-
-    name: str
-    differing: int
-    total: int
+def swin_backbones(model: nn.Module) -> Dict[str, nn.Module]:
+    """Every ``SKGESwin`` in ``model`` by module name (e.g.
+    ``'bev_encoder.backbone'``), in module order."""
+    return {name: module for name, module in model.named_modules()
+            if type(module).__name__ == 'SKGESwin'}
 
 
 @dataclass
@@ -80,21 +97,6 @@ class XlibReport:
     def to_dict(self) -> Dict:
         """Plain dict (JSON-ready)."""
         return asdict(self)
-
-
-def tensor_diff(name: str, a: Tensor, b: Tensor, atol: float,
-                rtol: float) -> TensorDiff:
-    """Compare ``b`` against the reference ``a`` (float32)."""
-    a, b = a.detach().float(), b.detach().float()
-    if a.shape != b.shape:
-        raise ValueError(f'{name}: shapes differ, {list(a.shape)} vs '
-                         f'{list(b.shape)}')
-    err = (a - b).abs()
-    scale = a.abs().max().clamp_min(1e-12)
-    return TensorDiff(name=name, shape=list(a.shape),
-                      max_abs=float(err.max()),
-                      max_rel=float(err.max() / scale),
-                      close=bool((err <= atol + rtol * a.abs()).all()))
 
 
 def stage_grids(swin: nn.Module) -> List[int]:
@@ -210,7 +212,7 @@ def mask_near_ties_(seg: Tensor, depth: Tensor, margin: float) -> int:
 def diagnose(report: XlibReport, swins: Dict[str, nn.Module]) -> str:
     """One paragraph: the verdict, the first divergence and its cause."""
     lines = []
-    bad = [d for d in report.continuous if not d.close]
+    bad = [d for d in report.continuous if d.judged and not d.close]
     if not bad:
         lines.append(f'PASS: all {len(report.continuous)} stage features '
                      f'and continuous outputs within atol {report.atol:g} + '
@@ -238,7 +240,7 @@ def diagnose(report: XlibReport, swins: Dict[str, nn.Module]) -> str:
                          'not the pad/shift-order difference: check the '
                          'weight conversion and the two configs.')
     flips = {d.name: d for d in report.discrete}
-    seg_flips = flips['seg argmax (SDC input)'].differing
+    seg_flips = flips[SEG_ARGMAX].differing
     if seg_flips:
         lines.append(
             f'{seg_flips} seg pixels have a different argmax: near ties that '
@@ -288,9 +290,7 @@ def compare_xlib(config_a: str,
     """
     model_a, model_b = paired_drivers(config_a, config_b, window_size, seed)
     swins = swin_backbones(model_a)
-    inputs = synthetic_driving_inputs(
-        batch_size, seed=seed,
-        with_lidar=bool(getattr(model_a.sdc, 'with_lidar', False)))
+    inputs = synthetic_driving_inputs(model_a, batch_size, seed=seed)
     tie_pixels = mask_near_ties_(model_a(inputs, mode='tensor')['seg'],
                                  inputs['depth'], tie_margin)
     names = _recorded_names(model_a)
@@ -318,12 +318,20 @@ def compare_xlib(config_a: str,
         if key not in _DISCRETE_OUTPUTS:
             report.continuous.append(
                 tensor_diff(key, a, out_b[key], atol, rtol))
-    labels_a, labels_b = out_a['seg'].argmax(1), out_b['seg'].argmax(1)
     report.discrete = [
-        DiscreteDiff('seg argmax (SDC input)',
-                     int((labels_a != labels_b).sum()), labels_a.numel()),
-        DiscreteDiff('sdc grid', int((out_a['sdc'] != out_b['sdc']).sum()),
-                     out_a['sdc'].numel())]
-    report.passed = all(d.close for d in report.continuous)
+        seg_argmax_flips(out_a['seg'], out_b['seg'], SEG_ARGMAX),
+        discrete_diff('sdc grid', out_a['sdc'], out_b['sdc'])]
+    report.passed = not judged_failures(report.continuous)
     report.diagnosis = diagnose(report, swins)
     return report
+
+
+def xlib_table(report: XlibReport) -> str:
+    """Every compared tensor with its max abs / rel difference and verdict,
+    the discrete counts, then the diagnosis."""
+    windows = ', '.join(f'{n}: {w}' for n, w in report.windows.items())
+    head = (f'{report.config_a} ({report.impl_a}, randomised) -> '
+            f'{report.config_b} ({report.impl_b}, converted); Swin windows '
+            f'{windows}; seed {report.seed}; float32 CPU eval')
+    return '\n'.join([head, diff_table(report.continuous, report.discrete),
+                      report.diagnosis])
