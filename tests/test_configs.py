@@ -1,4 +1,7 @@
-"""Every config builds its model and trains one step; metafile in step."""
+"""Every config builds its model and trains one step; metafile in step;
+data and schedule visible in the config tree; saved configs hold only real
+settings."""
+import inspect
 import os
 from pathlib import Path
 
@@ -8,23 +11,130 @@ import yaml
 from mmengine.config import Config
 from mmengine.dataset import pseudo_collate
 from mmengine.optim import OptimWrapper
+from mmengine.runner import Runner
 from mmseg.registry import MODELS
 
 from skge_mm.structures import DrivingDataSample
 
 REPO = Path(__file__).resolve().parents[1]
-MODEL_CONFIGS = sorted(
-    [*(REPO / 'configs/skge').glob('*.py'), REPO / 'configs/x13/x13.py'])
-#: 13 paper rows in two Swin libraries, plus the x13 baseline
-EXPECTED_NUM_CONFIGS = 13 * 2 + 1
+MODEL_CONFIGS = sorted([*(REPO / 'configs/skge').glob('*.py'),
+                        *(REPO / 'configs/x13').glob('*.py')])
+#: real-data leaf -> the built-in-world leaf with the same model
+REAL_DATA_TWINS = {
+    'swin-t_s14_bev_transfuser': 'swin-t_s14_bev',
+    'x13_transfuser': 'x13',
+}
+#: 13 paper rows in two Swin libraries, plus the x13 baseline, plus the two
+#: main models on the real data
+EXPECTED_NUM_CONFIGS = 13 * 2 + 1 + len(REAL_DATA_TWINS)
+#: top-level names that mmengine's Runner (or Config) reads; anything else
+#: in a config would be a helper variable leaking into the saved config
+RUNNER_KEYS = (set(inspect.signature(Runner.__init__).parameters) -
+               {'self', 'cfg'}) | {'custom_imports', 'model_wrapper_cfg'}
+X13_TRAIN_ROUTES = [
+    f'Town{town:02d}_{kind}' for town in (1, 2, 3, 4, 6)
+    for kind in ('long', 'short', 'tiny')
+] + [
+    f'Town{town:02d}_{kind}' for town in (7, 10) for kind in ('short', 'tiny')
+]
+
+
+def _path(stem):
+    return next(p for p in MODEL_CONFIGS if p.stem == stem)
 
 
 def test_config_count():
     names = [p.stem for p in MODEL_CONFIGS]
     assert len(names) == EXPECTED_NUM_CONFIGS, names
     timm = {n for n in names if n.startswith('swin') and
-            not n.endswith('_mmseg')}
+            not n.endswith('_mmseg') and n not in REAL_DATA_TWINS}
     assert {f'{n}_mmseg' for n in timm} <= set(names)
+    assert set(REAL_DATA_TWINS.values()) <= set(names)
+    assert set(REAL_DATA_TWINS) <= set(names)
+
+
+def test_no_environment_switch_in_configs():
+    for path in (REPO / 'configs').rglob('*.py'):
+        assert '{{$' not in path.read_text(), path
+
+
+@pytest.mark.parametrize('path', MODEL_CONFIGS, ids=lambda p: p.stem)
+def test_data_and_schedule_follow_the_config_tree(path):
+    """Built-in world: batch 4, 10 epochs; real data: x13's splits, batch
+    8, 200 epochs, data_root in every loader; same model as the twin."""
+    cfg = Config.fromfile(str(path))
+    bases = path.read_text()
+    train, val, test = (cfg[f'{s}_dataloader'].dataset
+                        for s in ('train', 'val', 'test'))
+    assert cfg.optim_wrapper.optimizer.lr == 1e-4
+    assert cfg.val_evaluator.type == cfg.test_evaluator.type == 'DrivingMetric'
+    if path.stem in REAL_DATA_TWINS:
+        assert 'x13_carla.py' in bases and 'x13_plateau.py' in bases
+        assert {train.type, val.type, test.type} == {'CarlaTransFuserDataset'}
+        assert train.routes == X13_TRAIN_ROUTES
+        assert val.routes == ['Town05_short', 'Town05_tiny'] and val.test_mode
+        assert test.routes == ['Town05_long'] and test.test_mode
+        assert (train.data_root == val.data_root == test.data_root ==
+                'data/transfuser/14_weathers_full_data')
+        assert cfg.train_dataloader.batch_size == 8
+        assert cfg.train_cfg.max_epochs == 200
+        twin = Config.fromfile(str(_path(REAL_DATA_TWINS[path.stem])))
+        assert cfg.model == twin.model
+        for key in set(cfg.keys()) | set(twin.keys()):
+            if key not in ('train_dataloader', 'val_dataloader',
+                           'test_dataloader', 'train_cfg'):
+                assert cfg.get(key) == twin.get(key), key
+        assert {k: v for k, v in cfg.train_cfg.items() if k != 'max_epochs'
+                } == {k: v for k, v in twin.train_cfg.items()
+                      if k != 'max_epochs'}
+    else:
+        assert 'x13_carla.py' not in bases and 'x13_plateau.py' not in bases
+        assert {train.type, val.type, test.type} == {'SyntheticCarlaDataset'}
+        assert (train.data_root == val.data_root == test.data_root ==
+                'data/synthetic_carla')
+        assert train.routes == ['Synth01_tiny', 'Synth02_tiny']
+        assert train.synthetic == dict(num_routes=2, frames_per_route=40,
+                                       seed=0)
+        assert val.routes == ['Synth05_tiny'] and val.test_mode
+        assert test.routes == ['Synth05_long'] and test.test_mode
+        assert cfg.train_dataloader.batch_size == 4
+        assert cfg.train_cfg.max_epochs == 10
+
+
+@pytest.mark.parametrize('path', MODEL_CONFIGS, ids=lambda p: p.stem)
+def test_saved_config_holds_only_real_settings(path):
+    cfg = Config.fromfile(str(path))
+    assert set(cfg.keys()) <= RUNNER_KEYS, set(cfg.keys()) - RUNNER_KEYS
+
+
+def _swin_backbones(node):
+    """Every ``type='SKGESwin'`` dict anywhere in a config tree."""
+    if isinstance(node, dict):
+        if node.get('type') == 'SKGESwin':
+            yield node
+        for value in node.values():
+            yield from _swin_backbones(value)
+    elif isinstance(node, (list, tuple)):
+        for value in node:
+            yield from _swin_backbones(value)
+
+
+def test_dumped_mmseg_config_names_only_mmseg(tmp_path):
+    """The saved swin-t_s14_bev_mmseg config says impl='mmseg' everywhere
+    and re-loads to the same settings."""
+    cfg = Config.fromfile(str(REPO / 'configs/skge/swin-t_s14_bev_mmseg.py'))
+    text = cfg.dump()
+    assert text == cfg.pretty_text
+    assert 'timm' not in text
+    assert cfg.model.bev_encoder.backbone.impl == 'mmseg'
+    swins = list(_swin_backbones(cfg.to_dict()))
+    assert len(swins) == 1 and swins[0]['impl'] == 'mmseg'
+    saved = tmp_path / 'swin-t_s14_bev_mmseg.py'
+    cfg.dump(saved)  # what the Runner writes into the work dir
+    reloaded = Config.fromfile(str(saved))
+    assert reloaded.to_dict() == cfg.to_dict()
+    assert [s['impl'] for s in _swin_backbones(reloaded.to_dict())] == [
+        'mmseg']
 
 
 def _item(with_lidar: bool, seed: int = 0) -> dict:
@@ -50,7 +160,11 @@ def _item(with_lidar: bool, seed: int = 0) -> dict:
 def test_config_builds_and_trains_one_step(path):
     cfg = Config.fromfile(str(path))
     assert cfg.default_scope == 'mmseg'
-    assert any(h['type'] == 'MGNHook' for h in cfg.custom_hooks)
+    # MGN (x13 mode) on every model: a hook, or the model's loss balancer
+    mgn = [h for h in cfg.custom_hooks if h['type'] == 'MGNHook']
+    balancer = cfg.model.get('loss_balancer') or {}
+    assert [h['mode'] for h in mgn] == ['x13'] or (
+        balancer.get('type') == 'MGNBalancer' and balancer['mode'] == 'x13')
     if path.stem.split('_mmseg')[0].endswith('fp16'):
         # AmpOptimWrapper needs CUDA: check the setting, step in fp32 here
         assert cfg.optim_wrapper.type == 'AmpOptimWrapper'
@@ -75,6 +189,11 @@ def test_metafile_lists_every_config():
     listed = {m['Config'] for m in meta['Models']}
     on_disk = {str(p.relative_to(REPO)) for p in MODEL_CONFIGS}
     assert listed == on_disk
+    for model in meta['Models']:  # the data each entry trains on
+        real = Path(model['Config']).stem in REAL_DATA_TWINS
+        data = model['Metadata']['Training_Data']
+        assert data.startswith('TransFuser-2021' if real else 'built-in'), (
+            model['Name'], data)
     readme = (REPO / 'configs/skge/README.md').read_text()
     for path in MODEL_CONFIGS:  # one table row links each config
         link = os.path.relpath(path, REPO / 'configs/skge')

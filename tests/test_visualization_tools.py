@@ -101,11 +101,9 @@ def test_plot_curves_cli_writes_png(tmp_path, capsys):
 def test_visualize_cli_writes_panels(carla_sample_root, tmp_path):
     config = tmp_path / 'x13_sample.py'
     config.write_text(
-        f"_base_ = ['{REPO / 'configs/x13/x13.py'}']\n"
+        f"_base_ = ['{REPO / 'configs/x13/x13_transfuser.py'}']\n"
         'val_dataloader = dict(dataset=dict(\n'
-        "    _delete_=True, type='CarlaTransFuserDataset',\n"
-        f"    data_root='{carla_sample_root}', routes=['Town10_tiny'],\n"
-        '    pipeline={{_base_.carla_pipeline}}, test_mode=True))\n')
+        f"    data_root='{carla_sample_root}', routes=['Town10_tiny']))\n")
     torch.manual_seed(0)
     model = MODELS.build(Config.fromfile(str(config)).model)
     checkpoint = tmp_path / 'x13.pth'
@@ -115,8 +113,8 @@ def test_visualize_cli_writes_panels(carla_sample_root, tmp_path):
         [str(config), str(checkpoint), '--out', str(out), '--num', '2',
          '--step', '40', '--device', 'cpu'])
     route = 'routes_town10_tiny_02_06_08_04_40'
-    assert [Path(p).name for p in written] == [f'00000_{route}_1.png',
-                                              f'00040_{route}_41.png']
+    assert [Path(p).name for p in written] == [
+        f'00000_{route}_1.png', f'00040_{route}_41.png']
     for path in written:
         image = cv2.imread(path)
         assert image.shape == (800, 1600, 3) and image.std() > 10

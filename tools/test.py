@@ -13,19 +13,21 @@ import os.path as osp
 from mmengine.registry import RUNNERS
 from mmengine.runner import Runner
 
-from skge_mm.utils.runner_config import (add_runner_args, load_runner_config,
-                                         parse_runner_args)
+from skge_mm.utils.runner_config import (add_runner_args, format_run_summary,
+                                         load_runner_config, parse_runner_args)
 
 
-def parse_args():
+def parse_args(argv=None):
+    """Parse ``argv`` (default: the command line)."""
     parser = argparse.ArgumentParser(description='Test a driving model')
     parser.add_argument('config', help='test config file path')
     parser.add_argument('checkpoint', help='checkpoint file')
     parser.add_argument('--work-dir', help='the dir to save logs and metrics')
     parser.add_argument(
-        '--out', help='metrics JSON path (default: WORK_DIR/test_metrics.json)')
+        '--out',
+        help='metrics JSON path (default: WORK_DIR/test_metrics.json)')
     add_runner_args(parser)
-    return parse_runner_args(parser)
+    return parse_runner_args(parser, argv)
 
 
 def _jsonable(value):
@@ -39,14 +41,25 @@ def _jsonable(value):
     return value
 
 
-def main():
-    args = parse_args()
+def main(argv=None):
+    """Test as the command line (or ``argv``) says; returns the metrics."""
+    args = parse_args(argv)
     cfg = load_runner_config(args.config, args.work_dir, args.cfg_options,
                              args.launcher)
     cfg.load_from = args.checkpoint
+    # mmengine's EarlyStoppingHook.before_run reads runner.train_loop, which
+    # would build the training split (and index or generate its data) only
+    # to test: it has nothing to do here.
+    cfg.custom_hooks = [
+        hook for hook in cfg.get('custom_hooks', [])
+        if hook.get('type') != 'EarlyStoppingHook'
+    ]
 
     runner = (Runner.from_cfg(cfg)
               if 'runner_type' not in cfg else RUNNERS.build(cfg))
+    runner.logger.info(
+        format_run_summary(cfg, splits=('test', ), schedule=False,
+                           world_size=runner.world_size))
     metrics = runner.test()
     out = args.out or osp.join(cfg.work_dir, 'test_metrics.json')
     if runner.rank == 0:
@@ -54,6 +67,7 @@ def main():
         with open(out, 'w') as f:
             json.dump(_jsonable(metrics), f, indent=2)
         runner.logger.info(f'metrics written to {out}')
+    return metrics
 
 
 if __name__ == '__main__':

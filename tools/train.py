@@ -11,11 +11,12 @@ from mmengine.logging import print_log
 from mmengine.registry import RUNNERS
 from mmengine.runner import Runner
 
-from skge_mm.utils.runner_config import (add_runner_args, load_runner_config,
-                                         parse_runner_args)
+from skge_mm.utils.runner_config import (add_runner_args, format_run_summary,
+                                         load_runner_config, parse_runner_args)
 
 
-def parse_args():
+def parse_args(argv=None):
+    """Parse ``argv`` (default: the command line)."""
     parser = argparse.ArgumentParser(description='Train a driving model')
     parser.add_argument('config', help='train config file path')
     parser.add_argument('--work-dir', help='the dir to save logs and models')
@@ -30,7 +31,7 @@ def parse_args():
         default=False,
         help='enable automatic mixed precision training (needs a GPU)')
     add_runner_args(parser)
-    return parse_runner_args(parser)
+    return parse_runner_args(parser, argv)
 
 
 def enable_amp(cfg: Config) -> None:
@@ -53,8 +54,9 @@ def enable_amp(cfg: Config) -> None:
     cfg.optim_wrapper.loss_scale = 'dynamic'
 
 
-def main():
-    args = parse_args()
+def main(argv=None):
+    """Train as the command line (or ``argv``) says; returns the Runner."""
+    args = parse_args(argv)
     cfg = load_runner_config(args.config, args.work_dir, args.cfg_options,
                              args.launcher)
     if args.amp:
@@ -63,7 +65,9 @@ def main():
 
     runner = (Runner.from_cfg(cfg)
               if 'runner_type' not in cfg else RUNNERS.build(cfg))
+    runner.logger.info(format_run_summary(cfg, world_size=runner.world_size))
     runner.train()
+    return runner
 
 
 if __name__ == '__main__':

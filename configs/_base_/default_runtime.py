@@ -23,12 +23,13 @@ custom_hooks = [dict(type='PlainCheckpointHook')]
 
 # TensorBoard is added by skge_mm when the `tensorboard` package is installed
 # (OptionalTensorboardVisBackend is a no-op otherwise).
-vis_backends = [
-    dict(type='LocalVisBackend'),
-    dict(type='OptionalTensorboardVisBackend'),
-]
 visualizer = dict(
-    type='Visualizer', vis_backends=vis_backends, name='visualizer')
+    type='Visualizer',
+    vis_backends=[
+        dict(type='LocalVisBackend'),
+        dict(type='OptionalTensorboardVisBackend'),
+    ],
+    name='visualizer')
 
 # Smooth training losses and timings over 10 iterations, but never the
 # validation metrics (mmengine's default pattern would average

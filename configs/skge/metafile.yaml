@@ -1,8 +1,9 @@
 # Model index of configs/skge (and the x13 baseline). Metrics: the paper's
 # DS / RC / IP / VRAM could not be read (null); Test_Total_Metric and FPS
 # are the authors' own offline numbers from their public repository
-# (results_test.csv, results.csv), not re-measured here. Kept in step
-# with the configs by tests/test_configs.py.
+# (results_test.csv, results.csv), not re-measured here; the authors trained
+# on the real data, as the *_transfuser configs do. Kept in step with the
+# configs by tests/test_configs.py.
 Collections:
 - Name: SKGE-Swin
   Paper:
@@ -18,6 +19,26 @@ Models:
     Swin_Encoder: —
     Swin_Impl: —
     Authors_Run: x13
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
+  Results:
+  - Task: End-to-end driving
+    Dataset: CARLA Town05 long (authors' ClearNoon expert data)
+    Metrics:
+      DS: null
+      RC: null
+      IP: null
+      VRAM: null
+      Test_Total_Metric: 0.4424
+      FPS: 23.86
+- Name: x13_transfuser
+  Config: configs/x13/x13_transfuser.py
+  In_Collection: SKGE-Swin
+  Metadata:
+    Paper_Row: x13 baseline (Natan & Miura)
+    Swin_Encoder: —
+    Swin_Impl: —
+    Authors_Run: x13
+    Training_Data: TransFuser-2021 with x13's splits, x13's schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -36,6 +57,7 @@ Models:
     Swin_Encoder: A (RGB)
     Swin_Impl: timm
     Authors_Run: swint_x13_x13
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -54,6 +76,7 @@ Models:
     Swin_Encoder: A (RGB)
     Swin_Impl: mmseg
     Authors_Run: swint_x13_x13
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -72,6 +95,7 @@ Models:
     Swin_Encoder: A (RGB)
     Swin_Impl: timm
     Authors_Run: swint_x13_x13_v2
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -90,6 +114,7 @@ Models:
     Swin_Encoder: A (RGB)
     Swin_Impl: mmseg
     Authors_Run: swint_x13_x13_v2
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -108,6 +133,7 @@ Models:
     Swin_Encoder: A (RGB)
     Swin_Impl: timm
     Authors_Run: swint_x13_x13_v4
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -126,6 +152,7 @@ Models:
     Swin_Encoder: A (RGB)
     Swin_Impl: mmseg
     Authors_Run: swint_x13_x13_v4
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -144,6 +171,7 @@ Models:
     Swin_Encoder: A (RGB)
     Swin_Impl: timm
     Authors_Run: swint_x13_x13_v5
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -162,6 +190,7 @@ Models:
     Swin_Encoder: A (RGB)
     Swin_Impl: mmseg
     Authors_Run: swint_x13_x13_v5
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -180,6 +209,7 @@ Models:
     Swin_Encoder: A (RGB)
     Swin_Impl: timm
     Authors_Run: swint_x13_x13_v6
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -198,6 +228,7 @@ Models:
     Swin_Encoder: A (RGB)
     Swin_Impl: mmseg
     Authors_Run: swint_x13_x13_v6
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -216,6 +247,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: timm
     Authors_Run: x13_x13_swint
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -234,6 +266,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: mmseg
     Authors_Run: x13_x13_swint
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -252,6 +285,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: timm
     Authors_Run: x13_x13_swintv2
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -270,6 +304,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: mmseg
     Authors_Run: x13_x13_swintv2
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -288,6 +323,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: timm
     Authors_Run: x13_x13_swintv3
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -306,6 +342,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: mmseg
     Authors_Run: x13_x13_swintv3
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -324,6 +361,7 @@ Models:
     Swin_Encoder: B (BEV+LiDAR)
     Swin_Impl: timm
     Authors_Run: x13_x13_swintv4
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -342,6 +380,7 @@ Models:
     Swin_Encoder: B (BEV+LiDAR)
     Swin_Impl: mmseg
     Authors_Run: x13_x13_swintv4
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -360,6 +399,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: timm
     Authors_Run: x13_x13_swin_torch
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -378,6 +418,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: mmseg
     Authors_Run: x13_x13_swin_torch
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -396,6 +437,26 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: timm
     Authors_Run: x13_x13_swin_torchv2
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
+  Results:
+  - Task: End-to-end driving
+    Dataset: CARLA Town05 long (authors' ClearNoon expert data)
+    Metrics:
+      DS: null
+      RC: null
+      IP: null
+      VRAM: null
+      Test_Total_Metric: 0.4325
+      FPS: 22.83
+- Name: swin-t_s14_bev_transfuser
+  Config: configs/skge/swin-t_s14_bev_transfuser.py
+  In_Collection: SKGE-Swin
+  Metadata:
+    Paper_Row: SKGE-Swin-tiny, stage 1→4 (proposed)
+    Swin_Encoder: B (BEV)
+    Swin_Impl: timm
+    Authors_Run: x13_x13_swin_torchv2
+    Training_Data: TransFuser-2021 with x13's splits, x13's schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -414,6 +475,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: mmseg
     Authors_Run: x13_x13_swin_torchv2
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -432,6 +494,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: timm
     Authors_Run: x13_x13_swin_torch_16
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -450,6 +513,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: mmseg
     Authors_Run: x13_x13_swin_torch_16
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -468,6 +532,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: timm
     Authors_Run: x13_x13_swin_torchv2_16
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -486,6 +551,7 @@ Models:
     Swin_Encoder: B (BEV)
     Swin_Impl: mmseg
     Authors_Run: x13_x13_swin_torchv2_16
+    Training_Data: built-in synthetic world, 10-epoch demo schedule
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)

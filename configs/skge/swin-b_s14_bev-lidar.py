@@ -2,8 +2,8 @@
 # histogram channels (25 input channels).
 _base_ = [
     '../_base_/models/skge_swin_bev.py',
-    '../_base_/datasets/driving_default_lidar.py',
-    '../_base_/schedules/x13_plateau.py',
+    '../_base_/datasets/synthetic_world_lidar.py',
+    '../_base_/schedules/x13_plateau_demo.py',
 ]
 model = dict(
     sdc=dict(with_lidar=True),

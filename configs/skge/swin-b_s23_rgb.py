@@ -1,8 +1,8 @@
 # SKGE-Swin-B as Encoder A (RGB) up to stage 3, stage 2 fused into stage 3.
 _base_ = [
     '../_base_/models/skge_swin_rgb.py',
-    '../_base_/datasets/driving_default.py',
-    '../_base_/schedules/x13_plateau.py',
+    '../_base_/datasets/synthetic_world.py',
+    '../_base_/schedules/x13_plateau_demo.py',
 ]
 model = dict(
     rgb_encoder=dict(

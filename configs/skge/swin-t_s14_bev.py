@@ -1,11 +1,11 @@
 # SKGE-Swin-T, Encoder B: a Swin-T on the SDC BEV whose stage-1 output is
 # resized to stage 4 and fused into it (1->4); timm ("official") Swin.
-# The project's main job.
+# The project's main job, on the built-in synthetic world with the 10-epoch
+# demo schedule; swin-t_s14_bev_transfuser.py trains it on the real data.
+# The model is the base's unchanged (its defaults are this row:
+# impl='timm', arch='tiny', skips=[(1, 4)], out_stage=4).
 _base_ = [
     '../_base_/models/skge_swin_bev.py',
-    '../_base_/datasets/driving_default.py',
-    '../_base_/schedules/x13_plateau.py',
+    '../_base_/datasets/synthetic_world.py',
+    '../_base_/schedules/x13_plateau_demo.py',
 ]
-model = dict(bev_encoder=dict(
-    backbone=dict(impl='timm', arch='tiny'),
-    neck=dict(skips=[(1, 4)], out_stage=4)))

@@ -1,7 +1,9 @@
 # x13 (Natan & Miura, T-IV 2023): EfficientNet-B3 RGB encoder, SDC BEV,
-# EfficientNet-B1 BEV encoder, MGN, x13's schedule.
+# EfficientNet-B1 BEV encoder, MGN, x13's schedule; on the built-in
+# synthetic world with the 10-epoch demo schedule (x13_transfuser.py: the
+# real data).
 _base_ = [
     '../_base_/models/x13.py',
-    '../_base_/datasets/driving_default.py',
-    '../_base_/schedules/x13_plateau.py',
+    '../_base_/datasets/synthetic_world.py',
+    '../_base_/schedules/x13_plateau_demo.py',
 ]
