@@ -4,11 +4,10 @@ import json
 import numpy as np
 import pytest
 
-from skge_mm.datasets.carla_io import (decode_depth, encode_depth,
-                                       png_header, read_depth, read_seg)
+from skge_mm.datasets.carla_io import (decode_depth, encode_depth, png_header,
+                                       read_depth, read_seg)
 from skge_mm.datasets.synthetic import (LidarSensor, PinholeCamera, Renderer,
-                                        SyntheticWorld,
-                                        make_synthetic_dataset)
+                                        SyntheticWorld, make_synthetic_dataset)
 from skge_mm.datasets.synthetic.geometry import BoxSet
 from skge_mm.datasets.synthetic.renderer import _GROUND_RGB
 

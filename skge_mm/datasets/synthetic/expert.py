@@ -1,13 +1,13 @@
 """The TF-2021 / x13 autopilot, driving the synthetic world.
 
-Same controller as TransFuser-2021's ``auto_pilot`` (x13 spec §1.1, §7):
-route planners on the GPS-style measurement frame (near node 4 m / 50 m
-on the dense route, far node 7.5 m / 25 m on the sparse one), lateral PID
-(1.25, 0.75, 0.3, n=40) on the angle to the near node / 90, longitudinal
-PID (5.0, 0.5, 1.0, n=40) on clip(target - speed, 0, 0.25), target speed 7
-(4 when turning, 0 when braking), throttle in [0, 0.75], steer halved when
-braking. Brakes for vehicles and walkers ahead, red / yellow lights and
-stop signs (until stopped), using the world's privileged state.
+Same controller as TransFuser-2021's ``auto_pilot``
+(docs/data.md#built-in-world): route planners on the GPS-style measurement
+frame (near node 4 m / 50 m on the dense route, far node 7.5 m / 25 m on the
+sparse one), lateral PID (1.25, 0.75, 0.3, n=40) on the angle to the near node
+/ 90, longitudinal PID (5.0, 0.5, 1.0, n=40) on clip(target - speed, 0, 0.25),
+target speed 7 (4 when turning, 0 when braking), throttle in [0, 0.75], steer
+halved when braking. Brakes for vehicles and walkers ahead, red / yellow lights
+and stop signs (until stopped), using the world's privileged state.
 """
 from collections import deque
 from typing import Dict, List, Optional, Tuple
@@ -113,12 +113,14 @@ class Expert:
         speed. Returns (control dict, the fields the recorder writes)."""
         near, command = self.waypoint_planner.run_step(gps)
         far, _ = self.command_planner.run_step(gps)
+        near, bypassing = self.bypass(near)
         angle_unnorm = angle_to(gps, theta, near)
         angle = angle_unnorm / 90
         steer = round(float(np.clip(self.turn_controller.step(angle), -1, 1)),
                       3)
         angle_far = angle_to(gps, theta, far)
-        should_slow = abs(angle_far) > 45.0 or abs(angle_unnorm) > 5.0
+        should_slow = abs(angle_far) > 45.0 or abs(angle_unnorm) > 5.0 or \
+            bypassing
         hazards = self.hazards(speed)
         brake = any(hazards.values())
         target_speed = 0.0 if brake else (4.0 if should_slow else 7.0)
@@ -157,6 +159,11 @@ class Expert:
             if tag == PEDESTRIAN and 0.5 < ahead < reach + 2 and \
                     lateral < 2.8:
                 out['walker'] = True
+        if getattr(self.world, 'physics', False):
+            corridor = self.route_hazards(speed, reach)
+            out['vehicle'] |= corridor['vehicle'] or \
+                self.crossing_vehicle(fwd, speed)
+            out['walker'] |= corridor['walker']
         approach = self.world.map.approach_ahead(ego.xy, ego.yaw)
         if approach is not None:
             dist = (approach.stop_point - ego.xy) @ fwd - ego.half[0]
@@ -172,7 +179,79 @@ class Expert:
                     out['stop_sign'] = True
         return out
 
+    def bypass(self, near: np.ndarray) -> Tuple[np.ndarray, bool]:
+        """While passing an obstacle in the ego's lane (closed-loop
+        scenarios), aim 5 m ahead, 1.25 m left of the route, instead of at
+        the route node ``near`` (measurement frame)."""
+        world = self.world
+        for s_obs, half_len in getattr(world, 'lane_obstacles', ()):
+            ahead = s_obs - world.route_s
+            if -(half_len + 4.0) < ahead < 13.0:
+                pos, heading = world.route.at(world.route_s + 5.0)
+                left = np.array([np.sin(heading), -np.cos(heading)])
+                return world_to_measurement(*(pos + left * 1.25)), True
+        return near, False
+
+    def route_hazards(self, speed: float, reach: float) -> Dict[str, bool]:
+        """Vehicles (now) and walkers (now and their next 1.5 s) on the
+        route ahead of the ego, within 2.2 m / 2.5 m of its points."""
+        world, ego = self.world, self.world.ego
+        route = world.route
+        lo = world.route_index
+        hi = int(np.searchsorted(route.s, world.route_s + reach + 2.0))
+        corridor = route.points[lo:hi + 1]
+        fwd = np.array([np.cos(ego.yaw), np.sin(ego.yaw)])
+        out = dict(vehicle=False, walker=False)
+        if len(corridor) == 0:
+            return out
+        for car in world.traffic.vehicles:
+            pos = car.pose()[0]
+            if (pos - ego.xy) @ fwd > 0.5 and np.min(
+                    np.hypot(*(corridor - pos).T)) < 2.2:
+                out['vehicle'] = True
+                break
+        for walker in world.traffic.walkers:
+            pos, heading = walker.pose()
+            moving = not walker.hold and walker.wait <= 0
+            step = np.array([np.cos(heading), np.sin(heading)]) * (
+                walker.cruise if moving else 0.0)
+            for t in (0.0, 0.5, 1.0, 1.5):
+                p = pos + step * t
+                if (p - ego.xy) @ fwd > ego.half[0] and np.min(
+                        np.hypot(*(corridor - p).T)) < 2.5:
+                    out['walker'] = True
+                    break
+        return out
+
+    def crossing_vehicle(self, fwd: np.ndarray, speed: float) -> bool:
+        """A moving vehicle whose next 2 s cross the ego's path ahead
+        (TF-2021's walker test, applied to cross traffic)."""
+        ego = self.world.ego
+        a0 = ego.xy + fwd * ego.half[0]
+        a1 = ego.xy + fwd * (ego.half[0] + max(10.0, 3.0 * speed))
+        for car in self.world.traffic.vehicles:
+            if car.speed < 0.5:
+                continue
+            pos, heading = car.pose()
+            d = np.array([np.cos(heading), np.sin(heading)])
+            if abs(d @ fwd) > 0.8:  # same or opposite direction
+                continue
+            b0 = pos - d * car.half[0]
+            b1 = pos + d * (car.half[0] + max(2.0, 2.0 * car.speed))
+            if _segments_cross(a0, a1, b0, b1):
+                return True
+        return False
+
     def affecting(self) -> Optional[object]:
         """The approach (light / stop) the ego is driving towards."""
         ego = self.world.ego
         return self.world.map.approach_ahead(ego.xy, ego.yaw)
+
+
+def _segments_cross(a0, a1, b0, b1) -> bool:
+    """Whether segments a0-a1 and b0-b1 (world [2]) intersect."""
+    def cross(o, p, q):
+        return (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
+    d1, d2 = cross(b0, b1, a0), cross(b0, b1, a1)
+    d3, d4 = cross(a0, a1, b0), cross(a0, a1, b1)
+    return d1 * d2 < 0 and d3 * d4 < 0

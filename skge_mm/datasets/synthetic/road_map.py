@@ -216,8 +216,8 @@ class RoadMap:
                              BUILDING, *colour))
                 pos += front + rng.uniform(2.0, 6.0)
             if rng.random() < 0.5:  # a tree on the block corner
-                tx, ty = (x0 + 0.8, y0 + 0.8) if side % 2 else (x1 - 0.8,
-                                                                 y1 - 0.8)
+                tx, ty = ((x0 + 0.8, y0 + 0.8) if side % 2 else
+                          (x1 - 0.8, y1 - 0.8))
                 rows.append((tx, ty, 2.5, 0.0, 0.7, 0.7, 2.5, VEGETATION,
                              60, 110, 40))
 

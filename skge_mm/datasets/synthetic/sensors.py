@@ -58,8 +58,8 @@ class LidarSensor:
 
     64 channels from +10° to -30°, ``azimuths`` columns over ±90° of the
     vehicle's forward direction (the half sweep every saved frame holds,
-    eval spec §3.6), range 85 m, mounted at (1.3, 0, 2.5). Ray directions
-    are unit vectors, so t is the range.
+    docs/data.md#file-formats), range 85 m, mounted at (1.3, 0, 2.5). Ray
+    directions are unit vectors, so t is the range.
     """
 
     def __init__(self, channels: int = 64, azimuths: int = 256,

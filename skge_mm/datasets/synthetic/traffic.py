@@ -12,6 +12,12 @@ RED, YELLOW, GREEN = 0, 1, 2
 VEHICLE, PEDESTRIAN = 10, 4
 LIGHT_RGB = {RED: (255, 30, 30), YELLOW: (255, 200, 0), GREEN: (40, 230, 60)}
 _CYCLE, _GREEN, _YELLOW = 24.0, 9.0, 2.0  # s: per axis green 9, yellow 2
+#: CARLA-style actor ids / type of the traffic (collision messages)
+VEHICLE_ID_BASE, WALKER_ID_BASE = 100, 400
+VEHICLE_TYPE = 'vehicle.synth.sedan'
+#: a vehicle that waited this long (s) for the ego alone leaves the world
+#: (closed-loop physics: breaks ego / traffic deadlocks at junctions)
+EGO_DEADLOCK_S = 4.0
 
 
 def light_state(approach: Approach, t: float, offset: float) -> int:
@@ -37,7 +43,13 @@ class Mover:
     Attributes:
         path: where it goes. s: arc length (m). speed: m/s. cruise: target
         speed (m/s). half: box half extents. colour: RGB. tag: 10 or 4.
-        bounce: walkers turn round at the ends; wait: seconds to stand.
+        bounce: walkers turn round at the ends (else they stop there);
+        wait: seconds to stand. actor_id, type_id: CARLA-style identity
+        (collision messages). hold: stands still until released (scenario
+        actors). forced_speed: a scenario's speed cap (m/s) or None.
+        max_decel: braking limit (m/s²). ignore_lights: runs red lights.
+        despawn: removed when it reaches the end of its path. ego_wait:
+        seconds it has waited for the ego alone.
     """
     path: Polyline
     s: float
@@ -49,6 +61,14 @@ class Mover:
     bounce: bool = False
     direction: int = 1
     wait: float = 0.0
+    actor_id: int = 0
+    type_id: str = ''
+    hold: bool = False
+    forced_speed: Optional[float] = None
+    max_decel: float = 6.0
+    ignore_lights: bool = False
+    despawn: bool = False
+    ego_wait: float = 0.0
 
     def pose(self):
         pos, heading = self.path.at(self.s)
@@ -62,15 +82,20 @@ class Traffic:
 
     Args:
         road_map: the town. rng: random generator. num_vehicles,
-        num_walkers: how many of each.
+        num_walkers: how many of each. crossing: where walkers cross a
+        road, metres past the stop line (negative: between the stop line
+        and the junction).
     """
 
     def __init__(self, road_map: RoadMap, rng: np.random.Generator,
-                 num_vehicles: int = 12, num_walkers: int = 16) -> None:
+                 num_vehicles: int = 12, num_walkers: int = 16,
+                 crossing: float = 2.0) -> None:
         self.map = road_map
+        self.crossing = crossing
         self.offsets = {node: float(rng.uniform(0, _CYCLE))
                         for node in road_map.nodes()}
         self.time = 0.0
+        self.ego_slots = 0
         self.vehicles: List[Mover] = []
         for _ in range(num_vehicles):
             path = road_map.random_route(rng, 600.0)
@@ -79,6 +104,13 @@ class Traffic:
                                        (2.3, 0.95, 0.75), colour, VEHICLE))
         self.walkers: List[Mover] = [self._walker(rng)
                                      for _ in range(num_walkers)]
+        for i, car in enumerate(self.vehicles):
+            car.actor_id, car.type_id = VEHICLE_ID_BASE + i, VEHICLE_TYPE
+        for i, walker in enumerate(self.walkers):
+            walker.actor_id = WALKER_ID_BASE + i
+            walker.type_id = f'walker.pedestrian.{i % 14 + 1:04d}'
+        #: fixed points traffic keeps clear of (static obstacles), [K, 2]
+        self.static_points = np.zeros((0, 2))
 
     def _walker(self, rng: np.random.Generator) -> Mover:
         m = self.map
@@ -89,7 +121,7 @@ class Traffic:
         side = np.array([-d[1], d[0]])
         walk = m.lane_width + m.sidewalk / 2
         if rng.random() < 0.35:  # crosses the road near the junction
-            p = a + d * (m.junction_half + 2.0)
+            p = a + d * (m.junction_half + self.crossing)
             pts = [p - side * walk, p + side * walk]
         else:  # walks along the sidewalk
             sign = 1 if rng.random() < 0.5 else -1
@@ -122,25 +154,73 @@ class Traffic:
         return BoxSet.from_rows(rows)
 
     # -- motion --------------------------------------------------------
-    def step(self, dt: float, ego_xy: np.ndarray) -> None:
-        """Advance lights, vehicles and walkers by ``dt`` seconds."""
+    def step(self, dt: float, ego_xy: np.ndarray,
+             ego_points: Optional[np.ndarray] = None,
+             ego_box: Optional[tuple] = None) -> None:
+        """Advance lights, vehicles and walkers by ``dt`` seconds.
+
+        Vehicles stop for whatever is ahead in their lane: other movers,
+        the ego (``ego_xy`` and any extra ``ego_points`` [K, 2] of its
+        body) and the static obstacles in :attr:`static_points`. With
+        ``ego_box`` = (xy, yaw, half) walkers wait rather than step into
+        the ego.
+        """
         self.time += dt
-        others = np.array([m.pose()[0] for m in self.vehicles +
-                           self.walkers] + [ego_xy])
+        self.dt = dt
+        extra = [ego_xy] if ego_points is None else [ego_xy, *ego_points]
+        self.ego_slots = 0 if ego_points is None else len(extra)
+        others = np.concatenate([np.array(
+            [m.pose()[0] for m in self.vehicles + self.walkers] + extra),
+            self.static_points])
         for idx, car in enumerate(self.vehicles):
+            if car.hold:
+                car.speed = 0.0
+                continue
             target = car.cruise if self._car_may_go(car, idx, others) else 0.0
-            accel = np.clip(target - car.speed, -6.0 * dt, 2.5 * dt)
+            if car.forced_speed is not None:
+                target = min(target, car.forced_speed)
+            accel = np.clip(target - car.speed, -car.max_decel * dt, 2.5 * dt)
             car.speed = max(car.speed + accel, 0.0)
             car.s = min(car.s + car.speed * dt, car.path.length)
+        self.vehicles = [car for car in self.vehicles
+                         if not (car.despawn and car.s >= car.path.length)
+                         and car.ego_wait < EGO_DEADLOCK_S]
         for walker in self.walkers:
+            if walker.hold:
+                continue
             if walker.wait > 0:
                 walker.wait -= dt
+                continue
+            if ego_box is not None and \
+                    self._walks_into(walker, dt, ego_box):
+                walker.direction *= -1  # steps back from the ego
                 continue
             walker.s += walker.direction * walker.cruise * dt
             if walker.s <= 0 or walker.s >= walker.path.length:
                 walker.s = float(np.clip(walker.s, 0, walker.path.length))
-                walker.direction *= -1
-                walker.wait = 4.0
+                if walker.bounce:
+                    walker.direction *= -1
+                    walker.wait = 4.0
+                else:
+                    walker.hold = True
+
+    def _in_junction(self, pos: np.ndarray) -> bool:
+        m = self.map
+        near = np.round(pos / m.spacing) * m.spacing
+        return bool(np.all(np.abs(pos - near) <= m.junction_half))
+
+    @staticmethod
+    def _walks_into(walker: Mover, dt: float, ego_box) -> bool:
+        """Whether the walker's next step ends inside the ego (+0.3 m)."""
+        xy, yaw, half = ego_box
+        walker_s = walker.s
+        walker.s += walker.direction * walker.cruise * dt
+        pos = walker.pose()[0]
+        walker.s = walker_s
+        rel = pos - xy
+        c, s = np.cos(yaw), np.sin(yaw)
+        return (abs(rel[0] * c + rel[1] * s) < half[0] + 0.55 and
+                abs(-rel[0] * s + rel[1] * c) < half[1] + 0.55)
 
     def _car_may_go(self, car: Mover, idx: int, others) -> bool:
         pos, heading = car.pose()
@@ -150,9 +230,20 @@ class Traffic:
         ahead, lateral = rel @ fwd, np.abs(rel @ right)
         blocked = (ahead > 0.5) & (ahead < 9.0) & (lateral < 2.0)
         blocked[idx] = False  # itself
+        if self.ego_slots and self._in_junction(pos):
+            ego = slice(len(self.vehicles) + len(self.walkers),
+                        len(self.vehicles) + len(self.walkers) +
+                        self.ego_slots)
+            blocked[ego] &= ahead[ego] < 5.0
+        if self.ego_slots:
+            n = len(blocked) - len(self.static_points)
+            ego_only = blocked[n - self.ego_slots:n].any() and not \
+                np.delete(blocked, np.s_[n - self.ego_slots:n]).any()
+            car.ego_wait = car.ego_wait + self.dt if ego_only else 0.0
         if blocked.any():
             return False
-        approach = self.map.approach_ahead(pos, heading)
+        approach = None if car.ignore_lights else self.map.approach_ahead(
+            pos, heading)
         if approach is not None:
             state = self.state(approach)
             dist = (approach.stop_point - pos) @ fwd

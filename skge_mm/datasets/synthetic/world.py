@@ -1,16 +1,19 @@
 """The synthetic driving world: map, traffic, ego, sensors, step API."""
 from dataclasses import dataclass
-from typing import Dict, Optional, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .contacts import Contact, static_identity, touching
 from .expert import Expert
-from .geometry import BoxSet
+from .geometry import BoxSet, Polyline
 from .gnss import compass, world_to_gnss, world_to_measurement
+from .lanes import LaneGraph
 from .renderer import Renderer
 from .road_map import TRAFFIC_LIGHT, TRAFFIC_SIGN, RoadMap
+from .scenarios import ScenarioSpec, build_scenario
 from .sensors import LidarSensor, PinholeCamera
-from .traffic import LIGHT_RGB, Traffic
+from .traffic import LIGHT_RGB, PEDESTRIAN, Traffic
 from .vehicle import EgoVehicle, VehicleControl
 
 #: extra seg ids the TF recorder writes: light state + 23, stop sign 26
@@ -66,16 +69,27 @@ class SyntheticWorld:
         route_length: metres of route for the ego.
         lidar: also render the LiDAR.
         dt: tick length (s).
+        route: the ego's dense route (world polyline with RoadOptions);
+            default a random one of ``route_length`` metres.
+        scenarios: :class:`~.scenarios.ScenarioSpec` on the route.
+        physics: closed-loop physics (docs/evaluation.md#closed-loop): the
+            ego stops against solid boxes (layout, vehicles) instead of
+            passing through them, :attr:`contacts` lists what it touches
+            every tick, and traffic keeps clear of the ego's whole body.
+            Off by default, which keeps the recorded datasets unchanged.
     """
 
     def __init__(self, seed: int = 0, map_seed: Optional[int] = None,
                  num_vehicles: int = 10, num_walkers: int = 14,
                  route_length: float = 400.0, lidar: bool = True,
-                 dt: float = 0.05) -> None:
+                 dt: float = 0.05, route: Optional[Polyline] = None,
+                 scenarios: Sequence[ScenarioSpec] = (),
+                 physics: bool = False) -> None:
         self.rng = np.random.default_rng(seed)
         self.map = RoadMap(np.random.default_rng(
             seed if map_seed is None else map_seed))
-        self.route = self.map.random_route(self.rng, route_length)
+        self.route = route if route is not None else \
+            self.map.random_route(self.rng, route_length)
         start, heading = self.route.at(0.0)
         self.ego = EgoVehicle(float(start[0]), float(start[1]), heading)
         self.traffic = Traffic(self.map, self.rng, num_vehicles, num_walkers)
@@ -84,8 +98,45 @@ class SyntheticWorld:
             if np.linalg.norm(v.pose()[0] - start) > 15.0]
         self.renderer = Renderer(PinholeCamera(),
                                  LidarSensor() if lidar else None)
-        self.expert = Expert(self, self.route)
         self.dt, self.tick = dt, 0
+        self.physics = physics
+        self._lanes: Optional[LaneGraph] = None
+        #: ego progress along :attr:`route`: dense index and metres
+        self.route_index, self.route_s = 0, 0.0
+        #: static scenario obstacles, their ids and type ids
+        self.obstacles = BoxSet.empty()
+        self.obstacle_ids: List[int] = []
+        self.obstacle_types: List[str] = []
+        #: (route s, half length) of obstacles in the ego's lane
+        self.lane_obstacles: List[Tuple[float, float]] = []
+        #: what the ego touched in the last step
+        self.contacts: List[Contact] = []
+        self.static_ids, self.static_types = static_identity(
+            self.map.boxes, [a.box for a in self.map.approaches.values()
+                             if a.box >= 0])
+        self.scenarios = [build_scenario(spec, self, k)
+                          for k, spec in enumerate(scenarios)]
+        self.expert = Expert(self, self.route)
+
+    @property
+    def lanes(self) -> LaneGraph:
+        """Lane geometry of the map (built on first use)."""
+        if self._lanes is None:
+            self._lanes = LaneGraph(self.map)
+        return self._lanes
+
+    def add_obstacle(self, boxes: BoxSet, actor_id: int,
+                     type_id: str) -> None:
+        """Place static boxes (one actor) that the traffic keeps clear of."""
+        self.obstacles = self.obstacles.concat(boxes)
+        self.obstacle_ids += [actor_id] * len(boxes)
+        self.obstacle_types += [type_id] * len(boxes)
+        self.traffic.static_points = np.concatenate(
+            [self.traffic.static_points, boxes.centres[:, :2]])
+
+    def control_id(self, approach) -> int:
+        """CARLA-style actor id of an approach's light or stop sign."""
+        return int(self.static_ids[approach.box])
 
     # -- scene ---------------------------------------------------------
     def scene(self) -> Tuple[BoxSet, np.ndarray]:
@@ -99,6 +150,8 @@ class SyntheticWorld:
                 colours[approach.box] = LIGHT_RGB[state]
         boxes = BoxSet(static.centres, static.yaws, static.half, static.tags,
                        colours).concat(self.traffic.boxes())
+        if len(self.obstacles):
+            boxes = boxes.concat(self.obstacles)
         tags = boxes.tags.copy()
         approach = self.expert.affecting()
         if approach is not None and approach.box >= 0:
@@ -129,10 +182,62 @@ class SyntheticWorld:
     def step(self, control, render: bool = True) -> Observation:
         """Apply ``control`` (VehicleControl, dict or (steer, throttle,
         brake)) for one tick, move the traffic, and observe."""
-        self.ego.step(VehicleControl.coerce(control), self.dt)
-        self.traffic.step(self.dt, self.ego.xy)
+        ego = self.ego
+        before = (ego.x, ego.y, ego.yaw)
+        ego.step(VehicleControl.coerce(control), self.dt)
+        if self.physics:
+            self.contacts = self.ego_contacts()
+            if any(c.blocking for c in self.contacts):  # it does not pass
+                ego.x, ego.y, ego.yaw = before
+                ego.speed = 0.0
+            self.traffic.step(self.dt, ego.xy, self.ego_body_points(),
+                              (ego.xy, ego.yaw, ego.half))
+        else:
+            self.traffic.step(self.dt, ego.xy)
+        for scenario in self.scenarios:
+            scenario.tick(self)
         self.tick += 1
+        self._advance_route()
         return self.observe(render)
+
+    # -- closed-loop queries ---------------------------------------------
+    def ego_body_points(self) -> np.ndarray:
+        """Front and rear of the ego, world [2, 2] (what traffic avoids)."""
+        fwd = np.array([np.cos(self.ego.yaw), np.sin(self.ego.yaw)])
+        return self.ego.xy + np.outer([1.0, -1.0], fwd) * (
+            self.ego.half[0] - 0.4)
+
+    def ego_contacts(self) -> List[Contact]:
+        """Every box the ego footprint overlaps now (map, traffic,
+        obstacles), one :class:`Contact` per actor, ordered by id."""
+        ego = self.ego
+        found: Dict[int, Contact] = {}
+        statics = touching(ego.xy, ego.yaw, ego.half, self.map.boxes)
+        for k in statics:
+            key = -1 - int(k) if self.static_ids[k] == 0 else \
+                int(self.static_ids[k])
+            found.setdefault(key, Contact(int(self.static_ids[k]),
+                                          self.static_types[k], True))
+        movers = self.traffic.vehicles + self.traffic.walkers
+        for k in touching(ego.xy, ego.yaw, ego.half, self.traffic.boxes()):
+            m = movers[k]
+            found.setdefault(m.actor_id, Contact(m.actor_id, m.type_id,
+                                                 m.tag != PEDESTRIAN))
+        for k in touching(ego.xy, ego.yaw, ego.half, self.obstacles):
+            found.setdefault(self.obstacle_ids[k], Contact(
+                self.obstacle_ids[k], self.obstacle_types[k], True))
+        return [found[key] for key in sorted(found, key=lambda c: (
+            found[c].actor_id, c))]
+
+    def _advance_route(self) -> None:
+        """Move :attr:`route_index` to the route point nearest the ego
+        (searching a window ahead of the last one)."""
+        pts = self.route.points
+        lo = max(self.route_index - 5, 0)
+        hi = min(self.route_index + 60, len(pts))
+        d = np.hypot(*(pts[lo:hi] - self.ego.xy).T)
+        self.route_index = lo + int(np.argmin(d))
+        self.route_s = float(self.route.s[self.route_index])
 
     def expert_control(self, obs: Observation) -> Tuple[Dict, Dict]:
         """The autopilot's control for ``obs`` and the measurements record

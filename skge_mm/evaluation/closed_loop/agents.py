@@ -1,0 +1,166 @@
+"""Agents for closed-loop runs: the model agent and the baselines.
+
+All have the leaderboard-1.0 agent interface (``sensors``,
+``set_global_plan``, ``run_step(input_data, timestamp)``, ``destroy``):
+
+* ``model``: :class:`~skge_mm.agents.SKGEAgent` with a config and weights;
+* ``expert``: the world's privileged autopilot (reads GNSS, IMU and speed
+  from ``input_data``, hazards from the world);
+* ``brake``: never moves; ``straight``: constant throttle, zero steer.
+
+An agent that needs the world (the expert) gets it through
+``attach_world(world)`` before the first tick.
+"""
+from typing import Callable, Dict, List, Optional
+
+import numpy as np
+
+from ...agents.leaderboard_base import AutonomousAgent, Track
+from ...agents.route_planner import gps_to_metres
+from ...agents.vehicle_control import make_vehicle_control
+
+AGENT_NAMES = ('model', 'expert', 'brake', 'straight')
+
+_SPEED = dict(type='sensor.speedometer', id='speed', reading_frequency=20)
+_ORIGIN = dict(x=0.0, y=0.0, z=0.0, roll=0.0, pitch=0.0, yaw=0.0)
+
+
+class BaselineAgent(AutonomousAgent):
+    """Common base: no configuration file."""
+
+    def __init__(self, path_to_conf_file: str = '') -> None:
+        super().__init__(path_to_conf_file)
+
+    def setup(self, path_to_conf_file: str) -> None:
+        self.track = Track.SENSORS
+
+    def sensors(self) -> List[dict]:
+        return [dict(_SPEED)]
+
+
+class BrakeAgent(BaselineAgent):
+    """Full brake every tick."""
+
+    def run_step(self, input_data: Dict, timestamp: float):
+        return make_vehicle_control(0.0, 0.0, 1.0)
+
+
+class StraightAgent(BaselineAgent):
+    """Constant throttle, zero steer, no brake.
+
+    Args:
+        throttle: the throttle (0.5).
+    """
+
+    def __init__(self, path_to_conf_file: str = '',
+                 throttle: float = 0.5) -> None:
+        self.throttle = throttle
+        super().__init__(path_to_conf_file)
+
+    def run_step(self, input_data: Dict, timestamp: float):
+        return make_vehicle_control(0.0, self.throttle, 0.0)
+
+
+class ExpertAgent(BaselineAgent):
+    """The world's autopilot (TF-2021's, privileged), as an agent."""
+
+    def sensors(self) -> List[dict]:
+        return [dict(type='sensor.other.imu', id='imu', sensor_tick=0.05,
+                     **_ORIGIN),
+                dict(type='sensor.other.gnss', id='gps', sensor_tick=0.01,
+                     **_ORIGIN), dict(_SPEED)]
+
+    def attach_world(self, world) -> None:
+        self.world = world
+
+    def run_step(self, input_data: Dict, timestamp: float):
+        gps = gps_to_metres(input_data['gps'][1])
+        theta = float(input_data['imu'][1][-1])
+        speed = float(input_data['speed'][1]['speed'])
+        control, _ = self.world.expert.run_step(gps, theta, speed)
+        return make_vehicle_control(control['steer'], control['throttle'],
+                                    control['brake'])
+
+
+class ScriptedAgent(BaselineAgent):
+    """Calls ``script(world, input_data, timestamp) -> (steer, throttle,
+    brake)`` (tests: crafted infractions).
+
+    Args:
+        script: the control function. sensors: sensor dicts (default the
+            speedometer).
+    """
+
+    def __init__(self, script: Callable, sensors: Optional[List] = None):
+        self.script = script
+        self._sensors = sensors
+        super().__init__('')
+
+    def sensors(self) -> List[dict]:
+        return self._sensors if self._sensors is not None else \
+            super().sensors()
+
+    def attach_world(self, world) -> None:
+        self.world = world
+
+    def run_step(self, input_data: Dict, timestamp: float):
+        out = self.script(self.world, input_data, timestamp)
+        if isinstance(out, (tuple, list)):
+            steer, throttle, brake = out
+            return make_vehicle_control_raw(steer, throttle, brake)
+        return out
+
+
+class _RawControl:
+    """A control with the given values, NaN kept (tests of bad agents)."""
+
+    def __init__(self, steer, throttle, brake) -> None:
+        self.steer, self.throttle, self.brake = steer, throttle, brake
+
+
+def make_vehicle_control_raw(steer, throttle, brake):
+    if any(isinstance(v, float) and np.isnan(v)
+           for v in (steer, throttle, brake)):
+        return _RawControl(steer, throttle, brake)
+    return make_vehicle_control(steer, throttle, brake)
+
+
+_MODELS: Dict = {}
+
+
+def build_model_agent(config: str, checkpoint: Optional[str],
+                      device: str = 'cpu', control_option: str = 'one_of'):
+    """An :class:`SKGEAgent` for ``config`` / ``checkpoint`` (None: random
+    weights); the model is built once per process and shared by routes."""
+    from ...agents.agent_settings import AgentSettings
+    from ...agents.model_loading import build_driving_model
+    from ...agents.skge_agent import SKGEAgent
+    settings = AgentSettings(config=config, checkpoint=checkpoint,
+                             device=device, control_option=control_option)
+    key = (config, checkpoint, device)
+    if key not in _MODELS:
+        _MODELS[key] = build_driving_model(config, checkpoint, device)
+
+    class _Configured(SKGEAgent):
+
+        def setup(self, path_to_conf_file: str) -> None:
+            self.track = Track.SENSORS
+            self.configure(settings, model=_MODELS[key])
+
+    return _Configured('')
+
+
+def build_agent(name: str, config: Optional[str] = None,
+                checkpoint: Optional[str] = None, device: str = 'cpu'):
+    """A fresh agent by name (one per route, as the leaderboard does)."""
+    if name == 'expert':
+        return ExpertAgent()
+    if name == 'brake':
+        return BrakeAgent()
+    if name == 'straight':
+        return StraightAgent()
+    if name == 'model':
+        if config is None:
+            raise ValueError('--agent model needs CONFIG')
+        return build_model_agent(config, checkpoint, device)
+    raise ValueError(f'unknown agent {name!r}; known: {list(AGENT_NAMES)}')

@@ -1,0 +1,391 @@
+"""Drive agents along route files in the built-in world, leaderboard-style.
+
+One route (:func:`run_route`): build the world (map of the route's seed,
+traffic and scenarios seeded by run seed, route and repetition), give the
+agent its global plan (GPS and world points with RoadOptions, 1 m dense),
+then every 0.05 s tick: sensors → ``agent.run_step`` → criteria on the
+current state → ``world.step(control)`` → collisions. The route ends as a
+leaderboard route does (completed, timeout, deviation, blocked) or when
+the agent raises / returns a non-finite control (``Failed - Agent
+crashed``). A run (:func:`evaluate`) goes through routes × repetitions
+per seed, writes one leaderboard-1.0 results file per seed after every
+route, resumes at the next route, and can run routes in worker processes
+(docs/evaluation.md#closed-loop).
+"""
+import math
+import os
+import os.path as osp
+import time
+import zlib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+from typing import Callable, Dict, List, Optional, Sequence
+
+import numpy as np
+from tqdm import tqdm
+
+from ...agents.route_planner import RoadOption
+from ...datasets.synthetic.geometry import Polyline
+from ...datasets.synthetic.gnss import world_to_gnss
+from ...datasets.synthetic.world import SyntheticWorld
+from . import statistics as S
+from .criteria import RouteCriteria, route_timeout  # noqa: F401
+from .routes import RouteSpec, dense_route
+from .sensor_rig import SensorRig, SensorSetupError
+
+DT = 0.05  # 20 Hz, the leaderboard's fixed_delta_seconds
+
+
+class AgentCrashed(RuntimeError):
+    """The agent raised or returned an unusable control."""
+
+
+@dataclass
+class RouteResult:
+    """What one route produced.
+
+    Attributes:
+        record: the leaderboard route record (dict).
+        events: the criteria events (with world positions).
+        path: float [T, 2] the ego's driven world positions.
+        ticks: ticks run. world_s, agent_s: seconds spent in the world
+            (physics, traffic, criteria, rendering) and in the agent.
+        entry_status: ``Started``, or ``Rejected`` (invalid sensors).
+    """
+    record: Dict
+    events: List = field(default_factory=list)
+    path: Optional[np.ndarray] = None
+    ticks: int = 0
+    world_s: float = 0.0
+    agent_s: float = 0.0
+    entry_status: str = 'Started'
+
+
+def world_seed(seed: int, route_id: str, repetition: int) -> int:
+    """Traffic seed of one route run: from the run seed, the route id and
+    the repetition (deterministic)."""
+    return int(np.random.SeedSequence(
+        [seed, zlib.crc32(route_id.encode()), repetition]).generate_state(
+            1)[0])
+
+
+def global_plan(route: Polyline):
+    """(GPS plan, world plan) as the leaderboard gives them: dense 1 m
+    ``[({'lat', 'lon', 'z'}, RoadOption)]`` and ``[(transform,
+    RoadOption)]`` (transform with ``location.x/y/z``, ``rotation.yaw``
+    in degrees)."""
+    gps, world = [], []
+    heads = np.append(route.headings, route.headings[-1:])
+    for (x, y), option, yaw in zip(route.points, route.options, heads):
+        lat, lon = world_to_gnss(float(x), float(y))
+        cmd = RoadOption(int(option))
+        gps.append(({'lat': lat, 'lon': lon, 'z': 0.0}, cmd))
+        world.append((SimpleNamespace(
+            location=SimpleNamespace(x=float(x), y=float(y), z=0.0),
+            rotation=SimpleNamespace(pitch=0.0, roll=0.0,
+                                     yaw=math.degrees(float(yaw)))), cmd))
+    return gps, world
+
+
+def _control_values(control):
+    values = []
+    for key in ('steer', 'throttle', 'brake'):
+        value = getattr(control, key, None)
+        if value is None and isinstance(control, dict):
+            value = control.get(key)
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise AgentCrashed(f'control has no numeric {key!r}: '
+                               f'{control!r}')
+        if not math.isfinite(value):
+            raise AgentCrashed(f'control {key} is {value}')
+        values.append(value)
+    return tuple(values)
+
+
+def run_route(spec: RouteSpec, index: int, agent_factory: Callable,
+              seed: int = 0, repetition: int = 0,
+              route: Optional[Polyline] = None, recorder=None,
+              progress: bool = True, max_ticks: Optional[int] = None,
+              world_kwargs: Optional[Dict] = None,
+              setup: Optional[Callable] = None) -> RouteResult:
+    """Drive one route and score it.
+
+    Args:
+        spec: the route. index: its record index (route × reps + rep).
+        agent_factory: ``() -> agent`` (a fresh agent per route).
+        seed, repetition: seed the traffic and scenarios.
+        route: the dense route (default: from ``spec``).
+        recorder: optional :class:`~.recording.RouteRecorder`.
+        progress: show a tqdm bar.
+        max_ticks: stop earlier (speed measurements), no timeout change.
+        world_kwargs: extra :class:`SyntheticWorld` arguments.
+        setup: ``setup(world)`` after the world is built (crafted scenes).
+    """
+    t0 = time.perf_counter()
+    route = dense_route(spec) if route is None else route
+    route_length = spec.keypoint_length()
+    world = SyntheticWorld(
+        seed=world_seed(seed, spec.route_id, repetition),
+        map_seed=spec.map_seed,
+        num_vehicles=spec.num_vehicles, num_walkers=spec.num_walkers,
+        lidar=False, route=route, scenarios=spec.scenarios, physics=True,
+        **(world_kwargs or {}))
+    if setup is not None:
+        setup(world)
+    try:
+        agent = agent_factory()
+        sensors = agent.sensors()
+    except Exception as err:  # the leaderboard: "couldn't be set up"
+        print(f'\nagent set-up failed on {spec.name}: {err!r}')
+        record = S.route_record(spec.name, index, None, False, route_length,
+                                0.0, time.perf_counter() - t0,
+                                S.AGENT_SETUP_FAILED)
+        return RouteResult(record)
+    try:
+        rig = SensorRig(sensors)
+    except SensorSetupError as err:
+        print(f'\ninvalid sensors on {spec.name}: {err}')
+        record = S.route_record(spec.name, index, None, False, route_length,
+                                0.0, time.perf_counter() - t0,
+                                S.SENSORS_INVALID)
+        return RouteResult(record, entry_status='Rejected')
+    if hasattr(agent, 'attach_world'):
+        agent.attach_world(world)
+    gps_plan, world_plan = global_plan(route)
+    agent.set_global_plan(gps_plan, world_plan)
+    criteria = RouteCriteria(world, route)
+    if recorder is not None:
+        recorder.start(world, route, agent)
+    bar = tqdm(total=int(criteria.timeout / DT), desc=spec.name,
+               unit='tick', leave=False, disable=not progress or None)
+    path = [world.ego.xy.copy()]
+    failure, game_time, ticks = '', 0.0, 0
+    world_s = agent_s = 0.0
+    running = True
+    while running:
+        ticks += 1
+        game_time = ticks * DT
+        tw = time.perf_counter()
+        input_data = rig.read(world)
+        ta = time.perf_counter()
+        try:
+            control = agent.run_step(input_data, game_time)
+            steer, throttle, brake = _control_values(control)
+        except (AgentCrashed, Exception) as err:
+            print(f'\n{spec.name}: the agent crashed at tick {ticks}: '
+                  f'{err!r}')
+            failure = S.AGENT_CRASHED
+            agent_s += time.perf_counter() - ta
+            break
+        tb = time.perf_counter()
+        agent_s += tb - ta
+        running = criteria.tick(world, game_time)
+        if recorder is not None:
+            recorder.frame(world, rig, agent, (steer, throttle, brake),
+                           criteria, game_time)
+        if running:
+            world.step((steer, throttle, brake), render=False)
+            criteria.on_step(world, game_time)
+            path.append(world.ego.xy.copy())
+        world_s += (ta - tw) + (time.perf_counter() - tb)
+        bar.update(1)
+        if max_ticks is not None and ticks >= max_ticks:
+            break
+    bar.close()
+    criteria.terminate(world)
+    try:
+        agent.destroy()
+    except Exception:  # a failing destroy does not lose the record
+        pass
+    events = criteria.events()
+    record = S.route_record(spec.name, index, events, criteria.timed_out,
+                            route_length, round(game_time, 6),
+                            time.perf_counter() - t0, failure)
+    result = RouteResult(record, events, np.array(path), ticks, world_s,
+                         agent_s)
+    if recorder is not None:
+        recorder.finish(result)
+    return result
+
+
+# -- runs ----------------------------------------------------------------
+
+@dataclass
+class RunSettings:
+    """What :func:`evaluate` runs.
+
+    Attributes:
+        routes_file: the route file. specs: its routes.
+        agent: agent name (see :data:`~.agents.AGENT_NAMES`).
+        config, checkpoint, device: for ``agent='model'``.
+        seeds, repetitions: the runs and repetitions per run.
+        out_dir: results folder. resume: continue existing files.
+        workers: processes (1: in this process). record: videos + PNGs.
+        progress: tqdm bars.
+    """
+    routes_file: str
+    specs: List[RouteSpec]
+    agent: str = 'expert'
+    config: Optional[str] = None
+    checkpoint: Optional[str] = None
+    device: str = 'cpu'
+    seeds: Sequence[int] = (0, )
+    repetitions: int = 1
+    out_dir: str = 'work_dirs/closed_loop'
+    resume: bool = False
+    workers: int = 1
+    record: bool = False
+    progress: bool = True
+
+
+def results_path(settings: RunSettings, seed: int) -> str:
+    return osp.join(settings.out_dir, f'results_seed{seed}.json')
+
+
+def _factory(settings: RunSettings) -> Callable:
+    from .agents import build_agent
+    return lambda: build_agent(settings.agent, settings.config,
+                               settings.checkpoint, settings.device)
+
+
+def _run_task(settings: RunSettings, seed: int, index: int) -> Dict:
+    """One route of one run (also the worker-process entry point)."""
+    route_pos, rep = divmod(index, settings.repetitions)
+    spec = settings.specs[route_pos]
+    recorder = None
+    if settings.record:
+        from .recording import RouteRecorder
+        stem = osp.join(settings.out_dir, 'record',
+                        f'seed{seed}_{spec.name}_rep{rep}')
+        recorder = RouteRecorder(stem)
+    result = run_route(spec, index, _factory(settings), seed, rep,
+                       recorder=recorder, progress=settings.progress)
+    return dict(record=result.record, entry_status=result.entry_status,
+                ticks=result.ticks, world_s=result.world_s,
+                agent_s=result.agent_s)
+
+
+def evaluate(settings: RunSettings, log: Callable = print) -> Dict:
+    """Run every seed; returns {seed: results path} plus timing."""
+    os.makedirs(settings.out_dir, exist_ok=True)
+    total = len(settings.specs) * settings.repetitions
+    files = {seed: S.ResultsFile(results_path(settings, seed), total,
+                                 settings.resume)
+             for seed in settings.seeds}
+    sensors = _sensor_types(settings)
+    tasks = []
+    for seed, results in files.items():
+        results.save_sensors(sensors)
+        done = results.done_indices() if settings.resume else set()
+        start = results.done if settings.resume else 0
+        if settings.resume and (done or start):
+            log(f'seed {seed}: resuming at route index {start} '
+                f'({len(done)} of {total} records present)')
+        tasks += [(seed, i) for i in range(total) if i not in done]
+    timing = dict(ticks=0, world_s=0.0, agent_s=0.0)
+    rejected = set()
+
+    def store(seed: int, out: Dict) -> None:
+        files[seed].save_record(out['record'], out['entry_status'])
+        for key in timing:
+            timing[key] += out[key]
+        if out['entry_status'] == 'Rejected':
+            rejected.add(seed)
+        rec = out['record']
+        log(f"seed {seed} {rec['route_id']} (index {rec['index']}): "
+            f"{rec['status']}, DS {rec['scores']['score_composed']:.2f} "
+            f"RC {rec['scores']['score_route']:.2f} "
+            f"IP {rec['scores']['score_penalty']:.3f}")
+
+    if settings.workers <= 1:
+        for seed, index in tasks:
+            if seed in rejected:
+                continue
+            store(seed, _run_task(settings, seed, index))
+    else:
+        with ProcessPoolExecutor(settings.workers) as pool:
+            futures = {pool.submit(_run_task, settings, seed, index):
+                       (seed, index) for seed, index in tasks}
+            for future in as_completed(futures):
+                seed, index = futures[future]
+                try:
+                    store(seed, future.result())
+                except Exception as err:  # a lost worker: route missing
+                    log(f'seed {seed} index {index}: worker failed '
+                        f'({err!r}); the route counts 0')
+    for seed, results in files.items():
+        results.save_global()
+    return dict(files={seed: results_path(settings, seed)
+                       for seed in settings.seeds}, timing=timing)
+
+
+def _sensor_types(settings: RunSettings) -> List[str]:
+    if settings.agent == 'model':
+        from ...agents.sensor_input import x13_sensor_rig
+        return [s['type'] for s in x13_sensor_rig()]
+    agent = _factory(settings)()
+    return [s['type'] for s in agent.sensors()]
+
+
+# -- summary -------------------------------------------------------------
+
+def _mean_std(values: Sequence[float]) -> Dict[str, float]:
+    arr = np.asarray(values, np.float64)
+    std = float(arr.std(ddof=1)) if len(arr) > 1 else 0.0
+    return dict(mean=float(arr.mean()) if len(arr) else 0.0, std=std)
+
+
+def summarise(files: Dict[int, str], num_routes: int,
+              repetitions: int) -> Dict:
+    """Mean ± sample std over seeds × repetitions of DS, RC, IP and the
+    pooled infractions per km (Σ count / Σ RC/100·L/1000 of a run-rep).
+
+    Missing routes count 0 in DS, RC and IP (as the leaderboard's).
+    """
+    import json
+    per_run = []
+    for seed, path in sorted(files.items()):
+        with open(path) as f:
+            records = json.load(f)['_checkpoint']['records']
+        for rep in range(repetitions):
+            recs = [r for r in records if r['index'] % repetitions == rep]
+            ds = sum(r['scores']['score_composed'] for r in recs) / num_routes
+            rc = sum(r['scores']['score_route'] for r in recs) / num_routes
+            ip = sum(r['scores']['score_penalty'] for r in recs) / num_routes
+            km = max(sum(r['scores']['score_route'] / 100 *
+                         r['meta']['route_length'] / 1000 for r in recs),
+                     0.001)
+            per_km = {k: sum(len(r['infractions'][k]) for r in recs) / km
+                      for k in S.INFRACTION_KEYS}
+            per_run.append(dict(seed=seed, repetition=rep, DS=ds, RC=rc,
+                                IP=ip, km_driven=km, per_km=per_km,
+                                completed=sum(r['status'] == 'Completed'
+                                              for r in recs)))
+    out = dict(runs=per_run, num_routes=num_routes,
+               repetitions=repetitions, seeds=sorted(files))
+    for key in ('DS', 'RC', 'IP'):
+        out[key] = _mean_std([r[key] for r in per_run])
+    out['per_km'] = {k: _mean_std([r['per_km'][k] for r in per_run])
+                     for k in S.INFRACTION_KEYS}
+    return out
+
+
+def summary_table(summary: Dict, label: str = '') -> str:
+    """A markdown table of a summary."""
+    def ms(d, fmt='{:.2f}'):
+        return f"{fmt.format(d['mean'])} ± {fmt.format(d['std'])}"
+    short = dict(collisions_pedestrian='ped', collisions_vehicle='veh',
+                 collisions_layout='layout', red_light='red',
+                 stop_infraction='stop', outside_route_lanes='off-lane',
+                 route_dev='dev', route_timeout='timeout',
+                 vehicle_blocked='blocked')
+    head = ['run', 'DS', 'RC', 'IP'] + [f'{v}/km' for v in short.values()]
+    row = [label or '-', ms(summary['DS']), ms(summary['RC']),
+           ms(summary['IP'], '{:.3f}')] + [
+               ms(summary['per_km'][k]) for k in short]
+    lines = ['| ' + ' | '.join(head) + ' |',
+             '|' + '---|' * len(head), '| ' + ' | '.join(row) + ' |']
+    return '\n'.join(lines)

@@ -1,0 +1,377 @@
+"""Closed-loop runs in the built-in world, scored as leaderboard 1.0."""
+import json
+import re
+
+import numpy as np
+import pytest
+
+from skge_mm.agents.sensor_input import (bgra_depth_to_metres, bgra_to_rgb,
+                                         x13_sensor_rig)
+from skge_mm.datasets.synthetic.scenarios import ScenarioSpec
+from skge_mm.evaluation.closed_loop import (BrakeAgent, ExpertAgent, RouteSpec,
+                                            RunSettings, ScriptedAgent,
+                                            SensorRig, StraightAgent,
+                                            TrafficEvent)
+from skge_mm.evaluation.closed_loop import criteria as C
+from skge_mm.evaluation.closed_loop import evaluate, route_record, run_route
+from skge_mm.evaluation.closed_loop import runner as R
+from skge_mm.evaluation.closed_loop import write_routes
+from skge_mm.evaluation.closed_loop.routes import town
+from skge_mm.evaluation.leaderboard import (InfractionPenalties, parse_results,
+                                            route_penalty)
+
+MAP_SEED = 101
+XYZ = r'\(x=-?[\d.]+, y=-?[\d.]+, z=0\.0\)'
+
+
+def _lanes():
+    return town(MAP_SEED)[1]
+
+
+def _junction(control, turn=False):
+    """(u, v, w): lanes u→v→w through a junction v with ``control``,
+    going straight (or turning)."""
+    m = _lanes().map
+    for v in m.nodes():
+        if m.control[v] != control:
+            continue
+        for u in m.neighbours(v):
+            for w in m.neighbours(v):
+                d_in = np.subtract(v, u)
+                d_out = np.subtract(w, v)
+                straight = np.array_equal(d_in, d_out)
+                if w != u and straight != turn and d_in[1] == 0:
+                    return u, v, w
+    raise AssertionError(f'no {control} junction in map {MAP_SEED}')
+
+
+def _spec(keypoints, scenarios=(), vehicles=0, walkers=0, rid='0'):
+    pts = np.array([[p[0], p[1], 0.0] for p in keypoints])
+    return RouteSpec(rid, 'Synth', MAP_SEED, pts, vehicles, walkers,
+                     list(scenarios))
+
+
+def _on_lane(u, v, a, b):
+    lanes = _lanes()
+    return [lanes.lane_point(u, v, a), lanes.lane_point(u, v, b)]
+
+
+def _straight_spec(**kw):
+    u, v, _ = _junction('none')
+    return _spec(_on_lane(u, v, 5.0, 45.0), **kw)
+
+
+def _run(spec, agent, **kw):
+    return run_route(spec, 0, lambda: agent, progress=False, **kw)
+
+
+def _messages(record, key):
+    return record['infractions'][key]
+
+
+def _only(record, key):
+    others = {k: v for k, v in record['infractions'].items()
+              if v and k != key}
+    assert not others, others
+    return record['infractions'][key]
+
+
+def test_expert_completes_a_tiny_route_without_infractions():
+    result = _run(_straight_spec(), ExpertAgent())
+    record = result.record
+    assert record['status'] == 'Completed'
+    assert record['scores'] == dict(score_route=100.0, score_penalty=1.0,
+                                    score_composed=100.0)
+    assert not any(record['infractions'].values())
+    assert record['meta']['route_length'] == pytest.approx(40.0)
+
+
+@pytest.mark.parametrize('kind,key,factor,type_id', [
+    ('walker', 'collisions_pedestrian', 0.5, 'walker.pedestrian.0050'),
+    ('vehicle', 'collisions_vehicle', 0.6, 'vehicle.synth.sedan'),
+    ('obstacle', 'collisions_layout', 0.65, 'static.prop.streetbarrier')])
+def test_collision_penalty_message_and_status(kind, key, factor, type_id):
+    scenario = dict(
+        walker=ScenarioSpec('PedestrianCrossing', 25.0,
+                            dict(trigger_distance=-100.0)),
+        vehicle=ScenarioSpec('LeadingVehicleBrake', 25.0,
+                             dict(trigger_distance=-100.0, brake_after=5)),
+        obstacle=ScenarioSpec('ObstacleInLane', 25.0))[kind]
+    spec = _straight_spec(scenarios=[scenario])
+
+    def into_the_lane(world):  # the walker stands in the ego's lane
+        for walker in world.traffic.walkers:
+            walker.s = walker.path.length * 0.3
+
+    result = _run(spec, StraightAgent(),
+                  setup=into_the_lane if kind == 'walker' else None)
+    record = result.record
+    infractions = dict(record['infractions'])
+    if kind == 'walker':  # drives through: completes
+        assert record['status'] == 'Completed'
+    else:  # stuck against it until the timeout
+        assert record['status'] == 'Failed - Agent timed out'
+        assert infractions.pop('route_timeout') == ['Route timeout.']
+    messages = _only(dict(infractions=infractions), key)
+    assert len(messages) == 1
+    assert re.fullmatch(f'Agent collided against object with type={type_id}'
+                        f' and id=900 at {XYZ}', messages[0])
+    assert record['scores']['score_penalty'] == factor
+    assert record['scores']['score_composed'] == \
+        record['scores']['score_route'] * factor
+
+
+def _red(world, node, axis_x=True):
+    # east-west red from t=0 to 13 s: phase (t + 11) % 24 in [11, 24)
+    world.traffic.offsets[node] = 11.0 if axis_x else 23.0
+
+
+def test_red_light_and_stop_sign():
+    lanes = _lanes()
+    for control, key, factor, pattern in (
+            ('light', 'red_light', 0.7,
+             rf'Agent ran a red light 10\d\d at {XYZ}'),
+            ('stop', 'stop_infraction', 0.8,
+             rf'Agent ran a stop with id=10\d\d at {XYZ}')):
+        u, v, w = _junction(control)
+        spec = _spec([lanes.lane_point(u, v, 20.0),
+                      lanes.lane_point(v, w, 15.0)])
+        record = _run(spec, StraightAgent(),
+                      setup=lambda world: _red(world, v)).record
+        messages = _only(record, key)
+        assert len(messages) == 1 and re.fullmatch(pattern, messages[0])
+        assert record['status'] == 'Completed'
+        assert record['scores']['score_penalty'] == factor
+
+
+def test_outside_route_lanes_share():
+    def swerve(world, input_data, timestamp):
+        """Into the oncoming lane for 4 s, then back."""
+        tick = int(round(timestamp / 0.05))
+        pos, heading = world.route.at(world.route_s)
+        right = np.array([-np.sin(heading), np.cos(heading)])
+        offset = (world.ego.xy - pos) @ right
+        want = -3.5 if 20 <= tick < 100 else 0.0
+        err = (world.ego.yaw - heading + np.pi) % (2 * np.pi) - np.pi
+        steer = float(np.clip(0.2 * (want - offset) - 1.5 * err, -0.5, 0.5))
+        return steer, 0.5, 0.0
+
+    result = _run(_straight_spec(), ScriptedAgent(swerve))
+    record = result.record
+    (message, ) = _only(record, 'outside_route_lanes')
+    event = [e for e in result.events
+             if e.type == C.OUTSIDE_ROUTE_LANES_INFRACTION][0]
+    pct = event.data['percentage']
+    assert 0 < pct < 100
+    assert message == ('Agent went outside its route lanes for about '
+                       f"{round(event.data['distance'], 3)} meters "
+                       f'({round(pct, 2)}% of the completed route)')
+    assert record['scores']['score_penalty'] == 1 - pct / 100
+    assert record['status'] == 'Completed'
+
+
+def test_route_deviation_ends_the_route():
+    lanes = _lanes()
+    u, v, w = _junction('none', turn=True)
+    spec = _spec([lanes.lane_point(u, v, 30.0),
+                  lanes.lane_point(v, w, 40.0)])
+    record = _run(spec, StraightAgent()).record
+    assert record['status'] == 'Failed - Agent deviated from the route'
+    (message, ) = record['infractions']['route_dev']
+    assert re.fullmatch(f'Agent deviated from the route at {XYZ}', message)
+    # a deviation carries no penalty factor of its own
+    assert record['scores']['score_penalty'] == pytest.approx(
+        route_penalty(parse_results(dict(_checkpoint=dict(
+            records=[record]))).records[0], InfractionPenalties()), abs=1e-4)
+    assert 0 < record['scores']['score_route'] < 100
+
+
+def test_blocked_and_timeout():
+    lanes = _lanes()
+    u, v, w = _junction('none')
+    short = _spec(_on_lane(u, v, 5.0, 45.0))
+    record = _run(short, BrakeAgent()).record  # timeout 37 s < 180 s
+    assert record['status'] == 'Failed - Agent timed out'
+    assert record['infractions']['route_timeout'] == ['Route timeout.']
+    assert record['scores'] == dict(score_route=0.0, score_penalty=1.0,
+                                    score_composed=0.0)
+    assert record['meta']['duration_game'] == pytest.approx(37.05)
+    segs = lanes.random_segments(np.random.default_rng(0), 260.0,
+                                 start=(u, v))
+    long = _spec([lanes.lane_point(u, v, 5.0)] +
+                 [lanes.lane_point(*seg, 3.0) for seg in segs[1:]])
+    assert R.route_timeout(R.dense_route(long)) > 180  # blocked first
+    record = _run(long, BrakeAgent()).record
+    assert record['status'] == 'Failed - Agent got blocked'
+    (message, ) = record['infractions']['vehicle_blocked']
+    assert re.fullmatch(f'Agent got blocked at {XYZ}', message)
+    assert record['infractions']['route_timeout'] == []
+    assert record['meta']['duration_game'] == pytest.approx(180.1)
+
+
+@pytest.mark.parametrize('bad', ['raise', 'nan'])
+def test_a_crashing_agent_gives_agent_crashed(bad):
+    def script(world, input_data, timestamp):
+        if timestamp > 3.0:
+            if bad == 'raise':
+                raise RuntimeError('boom')
+            return float('nan'), 0.5, 0.0
+        return 0.0, 0.5, 0.0
+
+    record = _run(_straight_spec(), ScriptedAgent(script)).record
+    assert record['status'] == 'Failed - Agent crashed'
+    assert 0 < record['scores']['score_route'] < 100
+
+
+def test_status_precedence():
+    def ev(kind):
+        return TrafficEvent(kind, kind.lower())
+    status = [route_record('R', 0, events, timed_out, 10.0, 1.0, 1.0)[
+        'status'] for events, timed_out in (
+            ([ev(C.ROUTE_DEVIATION), ev(C.VEHICLE_BLOCKED)], True),
+            ([ev(C.ROUTE_DEVIATION)], True), ([], True),
+            ([ev(C.ROUTE_COMPLETED), ev(C.VEHICLE_BLOCKED)], True))]
+    assert status == ['Failed - Agent got blocked',
+                      'Failed - Agent deviated from the route',
+                      'Failed - Agent timed out', 'Completed']
+    setup = route_record('R', 0, None, False, 10.0, 0.0, 1.0,
+                         "Agent couldn't be set up")
+    assert setup['status'] == "Failed - Agent couldn't be set up"
+    assert setup['scores']['score_penalty'] == 1.0
+
+
+def test_sensor_dict_is_the_leaderboard_one():
+    from skge_mm.datasets.synthetic.world import SyntheticWorld
+    u, v, _ = _junction('none')
+    lanes = _lanes()
+    route = lanes.route_through(_on_lane(u, v, 5.0, 45.0))
+    world = SyntheticWorld(seed=0, map_seed=MAP_SEED, num_vehicles=0,
+                           num_walkers=0, lidar=False, route=route,
+                           physics=True)
+    data = SensorRig(x13_sensor_rig()).read(world)
+    assert sorted(data) == sorted(s['id'] for s in x13_sensor_rig())
+    obs = world.observe(render=True)
+    rgb, depth = data['rgb'][1], data['depth'][1]
+    assert rgb.dtype == np.uint8 and rgb.shape == (300, 400, 4)
+    assert (rgb[..., 3] == 255).all()
+    np.testing.assert_array_equal(bgra_to_rgb(rgb), obs.rgb)
+    np.testing.assert_allclose(bgra_depth_to_metres(depth), obs.depth,
+                               atol=1000 / (256**3 - 1) + 1e-4)
+    assert data['gps'][1].shape == (3, ) and data['imu'][1].shape == (7, )
+    assert data['imu'][1][-1] == pytest.approx(obs.compass)
+    assert data['speed'][1] == {'speed': 0.0}
+
+
+def _tiny_file(tmp_path, n=3):
+    u, v, _ = _junction('none')
+    specs = [_spec(_on_lane(u, v, 5.0 + k, 30.0 + k), rid=str(10 + k))
+             for k in range(n)]
+    path = tmp_path / 'tiny.xml'
+    write_routes(str(path), specs)
+    return str(path), specs
+
+
+def test_killed_run_resumes_at_the_next_route(tmp_path, monkeypatch):
+    path, specs = _tiny_file(tmp_path)
+    settings = RunSettings(path, specs, agent='brake',
+                           out_dir=str(tmp_path / 'out'), progress=False)
+    real, calls = R._run_task, []
+
+    def killed_at_second(settings, seed, index):
+        calls.append(index)
+        if index == 1 and not settings.resume:
+            raise KeyboardInterrupt  # the run is killed here
+        return real(settings, seed, index)
+
+    monkeypatch.setattr(R, '_run_task', killed_at_second)
+    with pytest.raises(KeyboardInterrupt):
+        evaluate(settings, log=lambda *a: None)
+    results = tmp_path / 'out' / 'results_seed0.json'
+    data = json.loads(results.read_text())
+    assert data['_checkpoint']['progress'] == [1, 3]
+    assert [r['index'] for r in data['_checkpoint']['records']] == [0]
+    settings.resume = True
+    evaluate(settings, log=lambda *a: None)
+    assert calls == [0, 1, 1, 2]
+    data = json.loads(results.read_text())
+    assert data['_checkpoint']['progress'] == [3, 3]
+    assert [r['route_id'] for r in data['_checkpoint']['records']] == [
+        'RouteScenario_10', 'RouteScenario_11', 'RouteScenario_12']
+    assert data['entry_status'] == 'Finished with agent errors'
+
+
+def test_cli_results_round_trip_and_bad_routes(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+    tools = Path(__file__).resolve().parents[1] / 'tools'
+
+    def load(name):
+        spec = importlib.util.spec_from_file_location(name,
+                                                      tools / f'{name}.py')
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    closed_loop, leaderboard = load('eval_closed_loop'), \
+        load('eval_leaderboard')
+    path, _ = _tiny_file(tmp_path, 2)
+    out = tmp_path / 'out'
+    assert closed_loop.main(['--routes', path, '--agent', 'expert',
+                             '--repetitions', '2', '--out', str(out),
+                             '--no-progress']) == 0
+    results = out / 'results_seed0.json'
+    data = json.loads(results.read_text())
+    glob = data['_checkpoint']['global_record']
+    assert data['_checkpoint']['progress'] == [4, 4]
+    assert [r['index'] for r in data['_checkpoint']['records']] == [0, 1, 2,
+                                                                    3]
+    assert data['entry_status'] == 'Finished' and data['eligible'] is True
+    assert data['sensors'] == ['carla_imu', 'carla_gnss',
+                               'carla_speedometer']
+    capsys.readouterr()
+    assert leaderboard.main([str(results), '--json']) == 0
+    scored = json.loads(capsys.readouterr().out.splitlines()[0])
+    for key, name in (('driving_score', 'score_composed'),
+                      ('route_completion', 'score_route'),
+                      ('infraction_penalty', 'score_penalty')):
+        assert abs(scored[key] - glob['scores'][name]) <= 1e-9
+    for key, value in scored['infractions_per_km'].items():
+        assert abs(value - glob['infractions'][key]) <= 1e-9
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['DS'] == dict(mean=100.0, std=0.0)
+
+    bad = tmp_path / 'bad.xml'
+    bad.write_text('<routes><route id="0" map_seed="101">'
+                   '<waypoint x="1" y="2"/></route>')
+    assert closed_loop.main(['--routes', str(bad), '--out',
+                             str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f'error: {bad}: ') and '\n' not in err
+    off = tmp_path / 'off.xml'
+    off.write_text('<routes><route id="7" map_seed="101">'
+                   '<waypoint x="30" y="30"/><waypoint x="30" y="40"/>'
+                   '</route></routes>')
+    assert closed_loop.main(['--routes', str(off), '--out',
+                             str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f'error: {off}: route 7: keypoint') and \
+        'not on a lane' in err
+
+
+def test_same_seed_same_record():
+    spec = _straight_spec(vehicles=6, walkers=6)
+    a = _run(spec, ExpertAgent()).record
+    b = _run(spec, ExpertAgent()).record
+    a['meta'].pop('duration_system'), b['meta'].pop('duration_system')
+    assert a == b
+
+
+def test_record_writes_a_video_and_a_top_down_png(tmp_path):
+    from skge_mm.evaluation.closed_loop.recording import RouteRecorder
+    spec = _straight_spec(scenarios=[ScenarioSpec('ObstacleInLane', 25.0)])
+    recorder = RouteRecorder(str(tmp_path / 'route'), every=4)
+    result = _run(spec, StraightAgent(), recorder=recorder,
+                  max_ticks=200)
+    assert result.record['infractions']['collisions_layout']
+    video, png = tmp_path / 'route.mp4', tmp_path / 'route_topdown.png'
+    assert video.stat().st_size > 1000 and png.stat().st_size > 1000

@@ -1,0 +1,121 @@
+"""Drive an agent along a route file in the built-in world; score it as
+the CARLA leaderboard 1.0 does (docs/evaluation.md#closed-loop).
+
+Examples::
+
+    python tools/eval_closed_loop.py --routes configs/routes/synth_short.xml \\
+        --agent expert --seeds 0 1 2 --out work_dirs/cl_expert
+    python tools/eval_closed_loop.py configs/x13/x13.py work_dirs/x13.pth \\
+        --routes configs/routes/synth_short.xml --seeds 0 1 2 --workers 2
+    python tools/eval_closed_loop.py configs/x13/x13.py none \\
+        --routes configs/routes/synth_short.xml --record
+
+CONFIG and CHECKPOINT (``none``: random weights) are needed only for
+``--agent model``. Writes ``OUT/results_seed<S>.json`` (leaderboard-1.0
+results files, rewritten atomically after every route; score them with
+``tools/eval_leaderboard.py``), ``OUT/summary.json`` and prints the
+mean ± std table over seeds × repetitions. ``--resume`` continues each
+seed's file at its next route. Exits with status 2 and ``error: <file>:
+<what>`` on a malformed route file or a route off the road graph.
+"""
+import argparse
+import os.path as osp
+import sys
+from typing import List, Optional
+
+from skge_mm.evaluation.closed_loop import (AGENT_NAMES, RouteFileError,
+                                            RunSettings, evaluate, load_routes,
+                                            summarise, summary_table,
+                                            write_json_atomic)
+
+
+def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        description='closed-loop leaderboard-1.0 evaluation in the '
+        'built-in world')
+    parser.add_argument('config', nargs='?', default=None,
+                        help='model config (only for --agent model)')
+    parser.add_argument('checkpoint', nargs='?', default=None,
+                        help='model weights, or "none" for random weights '
+                        '(only for --agent model)')
+    parser.add_argument('--routes', required=True,
+                        help='route file, e.g. configs/routes/synth_short.xml')
+    parser.add_argument('--agent', choices=AGENT_NAMES, default=None,
+                        help='default: model when CONFIG is given, else '
+                        'expert')
+    parser.add_argument('--seeds', type=int, nargs='+', default=[0])
+    parser.add_argument('--repetitions', type=int, default=1)
+    parser.add_argument('--workers', type=int, default=1,
+                        help='route processes (default 1: this process)')
+    parser.add_argument('--out', default='work_dirs/closed_loop',
+                        help='results folder')
+    parser.add_argument('--resume', action='store_true',
+                        help='continue the results files at their next '
+                        'route')
+    parser.add_argument('--record', action='store_true',
+                        help='write a video and a top-down PNG per route '
+                        'under OUT/record')
+    parser.add_argument('--device', default='cpu')
+    parser.add_argument('--no-progress', action='store_true')
+    return parser.parse_args(argv)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    args = parse_args(argv)
+    agent = args.agent or ('model' if args.config else 'expert')
+    if agent == 'model' and not args.config:
+        print('eval_closed_loop.py: error: --agent model needs CONFIG '
+              '(and CHECKPOINT or "none")', file=sys.stderr)
+        return 2
+    for path in (args.config, ) if agent == 'model' else ():
+        if not osp.isfile(path):
+            print(f'error: {path}: no such config file', file=sys.stderr)
+            return 2
+    checkpoint = args.checkpoint
+    if checkpoint is not None and checkpoint.lower() == 'none':
+        checkpoint = None
+    if checkpoint is not None and not osp.isfile(checkpoint):
+        print(f'error: {checkpoint}: no such checkpoint file',
+              file=sys.stderr)
+        return 2
+    if args.repetitions < 1 or args.workers < 1:
+        print('eval_closed_loop.py: error: --repetitions and --workers must '
+              'be >= 1', file=sys.stderr)
+        return 2
+    try:
+        specs = load_routes(args.routes)
+    except RouteFileError as err:
+        print(f'error: {" ".join(str(err).split())}', file=sys.stderr)
+        return 2
+    settings = RunSettings(
+        routes_file=args.routes, specs=specs, agent=agent,
+        config=args.config, checkpoint=checkpoint, device=args.device,
+        seeds=args.seeds, repetitions=args.repetitions, out_dir=args.out,
+        resume=args.resume, workers=args.workers, record=args.record,
+        progress=not args.no_progress)
+    out = evaluate(settings)
+    summary = summarise(out['files'], len(specs), args.repetitions)
+    timing = out['timing']
+    if timing['ticks']:
+        busy = timing['world_s'] + timing['agent_s']
+        summary['speed'] = dict(
+            ticks=timing['ticks'], ticks_per_s=timing['ticks'] / busy,
+            world_share=timing['world_s'] / busy,
+            agent_share=timing['agent_s'] / busy)
+    summary.update(routes=args.routes, agent=agent, config=args.config,
+                   checkpoint=checkpoint,
+                   results={str(k): v for k, v in out['files'].items()})
+    write_json_atomic(osp.join(args.out, 'summary.json'), summary)
+    label = f'{agent} {osp.basename(args.routes)}'
+    print(summary_table(summary, label))
+    if 'speed' in summary:
+        speed = summary['speed']
+        print(f"loop: {speed['ticks_per_s']:.1f} ticks/s, world "
+              f"{100 * speed['world_share']:.1f} %, agent "
+              f"{100 * speed['agent_share']:.1f} %")
+    print(f"summary: {osp.join(args.out, 'summary.json')}")
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
