@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 import skge_mm.agents as agents
-from skge_mm.agents import (ControlFusion, Controls, PIDController,
-                            RoadOption, RoutePlanner, WaypointPID)
+from skge_mm.agents import (ControlFusion, Controls, PIDController, RoadOption,
+                            RoutePlanner, WaypointPID)
 
-#: x13's cw from its shipped lws, written out (x13 spec §7)
+#: x13's cw from its shipped lws (docs/evaluation.md#driving-agent)
 CW_PID = (0.4999566066, 0.4999774828, 0.4999650701)
 
 

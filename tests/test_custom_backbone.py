@@ -12,7 +12,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 @MODELS.register_module(force=True)
 class _UserConvNeXt(BaseModule):
-    """The README's example: a timm model as a registered backbone."""
+    """docs/models.md#your-own-backbone: a timm model as a backbone."""
 
     def __init__(self, in_channels=23):
         super().__init__()

@@ -311,3 +311,90 @@ def test_metric_in_an_evaluator(three_of_four):
     assert values['leaderboard/driving_score'] == pytest.approx(30.0)
     assert values['leaderboard/infractions_per_km/collisions_vehicle'] == (
         pytest.approx(1000.0))
+
+
+@pytest.mark.parametrize('key, message, problem', [
+    ('outside_route_lanes', off_lane(10.0, -500.0),
+     r'percentage -500 is outside \[0, 100\]'),
+    ('outside_route_lanes', off_lane(10.0, 150.0),
+     r'percentage 150 is outside \[0, 100\]'),
+    ('outside_route_lanes', off_lane(-3.0, 5.0),
+     r'distance -3 is outside \[0, inf\]'),
+    ('outside_route_lanes', off_lane(10.0, '1e999'), 'does not fit a float'),
+    ('min_speed_infractions', "Average speed is 250.0% of the surrounding "
+     "traffic's one", r'percentage 250 is outside \[0, 100\]'),
+    ('min_speed_infractions', 'Average speed is -4% of the traffic\'s',
+     r'percentage -4 is outside \[0, 100\]'),
+])
+def test_recomputed_shares_must_be_percentages(tmp_path, key, message,
+                                               problem):
+    """An off-lane share of -500 % would give IP 6 and DS 600."""
+    path = write(tmp_path, results([record(0, 100.0, 1000.0, **{key:
+                                                                [message]})]))
+    with pytest.raises(LeaderboardFormatError) as err:
+        compute_driving_score(path, recompute=True, per_km='pooled')
+    assert err.match(rf'{key}\[0\]`: .*{problem}')
+    assert str(path) in str(err.value) and '\n' not in str(err.value)
+
+
+def test_in_range_shares_still_score(tmp_path):
+    path = write(tmp_path, results([record(
+        0, 100.0, 1000.0, outside_route_lanes=[off_lane(0.0, 0.0)],
+        min_speed_infractions=["Average speed is 100.0% of the traffic's"])]))
+    result = compute_driving_score(path, recompute=True)
+    assert result.infraction_penalty == 1.0
+
+
+def test_duplicated_route_is_an_error(tmp_path):
+    """Two records of one route (index) would count it twice."""
+    data = results([record(0, 100.0, 1000.0, 1.0),
+                    record(1, 50.0, 1000.0, 1.0),
+                    record(1, 50.0, 1000.0, 1.0)])
+    with pytest.raises(LeaderboardFormatError,
+                       match=r'records\[2\]\.index`: route RouteScenario_1 '
+                       r'\(index 1\) is recorded twice, also in '
+                       r'_checkpoint\.records\[1\]'):
+        compute_driving_score(write(tmp_path, data))
+    # repetitions of a route (leaderboard 1.0: one route_id) are fine
+    data = results([record(0, 100.0, 1000.0, 1.0),
+                    record(1, 50.0, 1000.0, 1.0)])
+    data['_checkpoint']['records'][1]['route_id'] = 'RouteScenario_0'
+    assert compute_driving_score(data).num_routes == 2
+
+
+def test_numbers_that_do_not_fit_and_deep_nesting(tmp_path):
+    text = json.dumps(results([record(0, 100.0, 1000.0, 1.0)]))
+    path = tmp_path / 'huge.json'
+    path.write_text(text.replace('"route_length": 1000.0',
+                                 '"route_length": 1' + '0' * 400))
+    with pytest.raises(LeaderboardFormatError,
+                       match=r'meta\.route_length`: int 1000.* does not fit '
+                       'a float'):
+        compute_driving_score(path)
+    path.write_text(text.replace('"route_length": 1000.0',
+                                 '"route_length": 1e999'))
+    with pytest.raises(LeaderboardFormatError, match=r'inf is outside'):
+        compute_driving_score(path)
+    path.write_text(text.replace('"route_length": 1000.0',
+                                 '"route_length": ' + '9' * 5000))
+    with pytest.raises(LeaderboardFormatError, match='<file>`: not valid '
+                       'JSON: Exceeds the limit'):
+        compute_driving_score(path)
+    path.write_text(text.replace('"progress": [1, 1]',
+                                 f'"progress": [1, {2**60}]'))
+    with pytest.raises(LeaderboardFormatError,
+                       match=r'progress\[1\]`: int \d+ is above 2\*\*53'):
+        compute_driving_score(path)
+    for deep in ('[' * 100000 + ']' * 100000,
+                 text[:-1] + ', "x": ' + '{"a": ' * 70 + '1' + '}' * 71):
+        path.write_text(deep)
+        with pytest.raises(LeaderboardFormatError,
+                           match='nested deeper than 64 levels'):
+            compute_driving_score(path)
+    nested = results([record(0, 100.0, 1000.0, 1.0)])
+    node = nested
+    for _ in range(70):
+        node['x'] = {}
+        node = node['x']
+    with pytest.raises(LeaderboardFormatError, match='nested deeper'):
+        compute_driving_score(nested)

@@ -7,8 +7,8 @@ import pytest
 import torch
 from mmengine.logging import HistoryBuffer
 
-from skge_mm.engine import (UnsafeCheckpointError, from_plain,
-                            safe_torch_load, to_plain)
+from skge_mm.engine import (UnsafeCheckpointError, from_plain, safe_torch_load,
+                            to_plain)
 from skge_mm.engine.plain_checkpoint import load_from_local
 
 
@@ -80,3 +80,31 @@ def test_unsupported_object_names_its_field():
 def test_missing_file_is_a_clear_error(tmp_path):
     with pytest.raises(FileNotFoundError, match='nope.pth'):
         safe_torch_load(os.path.join(tmp_path, 'nope.pth'))
+
+
+def test_truncated_or_garbage_file_is_corrupt_not_unsafe(tmp_path):
+    from skge_mm.engine.plain_checkpoint import CorruptCheckpointError
+    good = tmp_path / 'good.pth'
+    torch.save({'state_dict': {'w': torch.ones(100)}}, good)
+    data = good.read_bytes()
+    cases = {'truncated.pth': data[:len(data) // 2], 'empty.pth': b'',
+             'garbage.pth': b'garbage' * 10}
+    for name, content in cases.items():
+        (tmp_path / name).write_bytes(content)
+        with pytest.raises(CorruptCheckpointError) as err:
+            safe_torch_load(str(tmp_path / name))
+        assert err.value.filename == str(tmp_path / name)
+        assert 'truncated' in err.value.reason or 'corrupt' in (
+            err.value.reason)
+        assert '\n' not in str(err.value)
+
+
+def test_unsafe_error_names_file_and_global(tmp_path):
+    ckpt = tmp_path / 'evil.pth'
+    torch.save({'x': _CreatesFile(str(tmp_path / 'pwned'))}, ckpt)
+    with pytest.raises(UnsafeCheckpointError) as err:
+        safe_torch_load(str(ckpt))
+    assert err.value.filename == str(ckpt)
+    assert err.value.reason.startswith('refused: its pickle needs objects')
+    assert 'open' in err.value.reason  # the global it asked for
+    assert not (tmp_path / 'pwned').exists()

@@ -28,6 +28,9 @@ def test_train_checkpoint_resume(tmp_path):
     first.train()
     ckpt_path = osp.join(tmp_path, 'epoch_2.pth')
     assert osp.isfile(ckpt_path)
+    # relative to the work dir (docs/reliability.md#checkpoints)
+    with open(osp.join(tmp_path, 'last_checkpoint')) as f:
+        assert f.read() == 'epoch_2.pth'
     # the file is plain data: nothing outside torch's and numpy's allow-list
     unsafe = torch.serialization.get_unsafe_globals_in_checkpoint(ckpt_path)
     assert all(g.startswith('numpy.') for g in unsafe), unsafe

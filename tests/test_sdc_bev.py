@@ -64,7 +64,7 @@ def test_x13_mode_matches_slow_reference_on_real_route(carla_sample_root):
     assert np.array_equal(bev.numpy(), expected)
     occupied = bev.amax(1).mean().item()
     print(f'SDC occupancy with GT seg, frames 10 / 40: {occupied:.4f}')
-    assert 0.03 < occupied < 0.2  # x13 spec §3: about 9.6 % on a frame
+    assert 0.03 < occupied < 0.2  # docs/models.md#sdc-bev: ~9.6 % a frame
     # integer tags give the same grid as the argmax of x13's one-hot
     assert torch.equal(sdc(tags, depth), bev)
     # batching is exact: each sample alone gives its slice

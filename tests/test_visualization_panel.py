@@ -12,8 +12,7 @@ from skge_mm.structures import CARLA_PALETTE, DrivingDataSample
 from skge_mm.visualization import (X13_FRONT_CAMERA, colorize_bev,
                                    colorize_scores, colorize_tags,
                                    draw_driving_panel, ego_to_bev,
-                                   prediction_bev, project_to_crop,
-                                   save_png)
+                                   prediction_bev, project_to_crop, save_png)
 from skge_mm.visualization.seg_colors import BEV_PAINT_ORDER
 
 FOCAL = 400 / (2 * math.tan(math.radians(50)))  # 167.82 px

@@ -26,6 +26,7 @@ from typing import Dict, List, Optional
 from skge_mm.benchmarking import (BenchmarkSettings, benchmark_table,
                                   route_logs_to_stderr, run_benchmarks,
                                   variants_for)
+from skge_mm.utils import cli
 
 
 def reference(text: str) -> Dict[str, float]:
@@ -43,21 +44,21 @@ def reference(text: str) -> Dict[str, float]:
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
+    parser = cli.ArgumentParser(
         description=__doc__.split('\n\n')[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=__doc__.split('\n\n', 1)[1])
     parser.add_argument('configs', nargs='+', metavar='CONFIG',
                         help='SKGEDriver config files; the first is the '
                         'reference of the ratio columns')
-    parser.add_argument('--batch-size', type=int, default=1)
+    parser.add_argument('--batch-size', type=cli.positive_int, default=1)
     parser.add_argument('--dtype', choices=['fp32', 'fp16', 'bf16'],
                         default='fp32', help='fp16: CUDA autocast only; '
                         'bf16: autocast on the CPU or CUDA')
     parser.add_argument('--device', choices=['cpu', 'cuda'], default='cpu')
-    parser.add_argument('--warmup', type=int, default=5,
+    parser.add_argument('--warmup', type=cli.non_negative_int, default=5,
                         help='untimed forwards before timing')
-    parser.add_argument('--repeats', type=int, default=20,
+    parser.add_argument('--repeats', type=cli.positive_int, default=20,
                         help='timed forwards (median and IQR)')
     parser.add_argument('--compile', action='store_true',
                         help='also measure with torch.compile of each stage '
@@ -65,7 +66,7 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     parser.add_argument('--channels-last', action='store_true',
                         help='also measure in channels-last memory format '
                         '(an extra row)')
-    parser.add_argument('--threads', type=int, default=None,
+    parser.add_argument('--threads', type=cli.positive_int, default=None,
                         help='torch.set_num_threads (default: torch\'s)')
     parser.add_argument('--no-stages', action='store_true',
                         help='skip the per-stage breakdown (halves the time)')
@@ -82,9 +83,12 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+@cli.tool_main
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the tool; returns the exit code (errors exit with a message)."""
     args = parse_args(argv)
+    for config in args.configs:
+        cli.check_input_file(config, 'config file')
     if args.json:
         route_logs_to_stderr()
     settings = BenchmarkSettings(
@@ -98,7 +102,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             variants_for(args.compile, args.channels_last),
             isolate=not args.no_isolate)
     except (ValueError, RuntimeError) as exc:
-        raise SystemExit(f'benchmark: {exc}') from None
+        raise cli.CLIError('benchmark', cli.one_line(exc)) from None
     references = {k: v for ref in args.reference for k, v in ref.items()}
     table = benchmark_table(report, references)
     if args.json:

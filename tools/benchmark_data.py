@@ -25,6 +25,10 @@ from mmseg.registry import DATASETS
 
 import skge_mm  # noqa: F401  (registers the components)
 from skge_mm.datasets.synthetic import SyntheticWorld, make_synthetic_dataset
+from skge_mm.utils import cli
+
+#: frames of the generated route: N - 5 loader samples (x13's 3 waypoints)
+MIN_FRAMES = 6
 
 PIPELINE = [dict(type='LoadCarlaRGB'), dict(type='LoadCarlaDepth'),
             dict(type='LoadCarlaSemantic'), dict(type='LoadCarlaLidar'),
@@ -33,11 +37,11 @@ PIPELINE = [dict(type='LoadCarlaRGB'), dict(type='LoadCarlaDepth'),
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--frames', type=int, default=60)
-    parser.add_argument('--workers', type=int, default=2)
-    parser.add_argument('--batches', type=int, default=10)
-    parser.add_argument('--batch-size', type=int, default=8)
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--frames', type=cli.positive_int, default=60)
+    parser.add_argument('--workers', type=cli.non_negative_int, default=2)
+    parser.add_argument('--batches', type=cli.positive_int, default=10)
+    parser.add_argument('--batch-size', type=cli.positive_int, default=8)
     parser.add_argument('--real', metavar='ROUTES_DIR', default=None,
                         help='also time the loader on a folder of real '
                         'routes (docs/data.md#dataset-layout)')
@@ -92,12 +96,18 @@ def _cycle(loader, n: int):
                 return
 
 
+@cli.tool_main
 def main(argv: Optional[List[str]] = None) -> int:
     """Measure and print the table; returns the exit code (0)."""
     args = parse_args(argv)
-    if args.real and not osp.isdir(osp.join(args.real, args.real_route)):
-        raise SystemExit(f'benchmark_data: --real {args.real} holds no '
-                         f'route folder {args.real_route!r}')
+    if args.frames < MIN_FRAMES:
+        raise cli.CLIError('--frames', f'must be >= {MIN_FRAMES} (the loader '
+                           f'needs samples), got {args.frames}')
+    if args.real:
+        cli.check_input_dir(args.real, '--real folder')
+        if not osp.isdir(osp.join(args.real, args.real_route)):
+            raise cli.CLIError('--real-route', f'{args.real} holds no route '
+                               f'folder {args.real_route!r}')
     init_default_scope('mmseg')
     torch.set_num_threads(1)
     rows = [('generator: render camera + LiDAR (1 core)', 'frames/s',

@@ -6,7 +6,6 @@ give the same grid.
 
     python tools/benchmark_sdc.py [--batch 1] [--repeats 50] [--json out.json]
 """
-import argparse
 import json
 import sys
 import time
@@ -17,6 +16,7 @@ from mmengine.logging import print_log
 from torch import Tensor
 
 from skge_mm.models.view_transforms import SDCBEV
+from skge_mm.utils import cli
 
 
 def x13_gen_top_view_sc(depth01: Tensor, semseg: Tensor, fx: float = 160.0,
@@ -63,15 +63,22 @@ def time_ms(fn: Callable[[], Tensor], repeats: int, device: str) -> float:
     return sorted(times)[len(times) // 2]
 
 
+@cli.tool_main
 def main(argv: Optional[List[str]] = None) -> int:
     """Time both, print the table; returns 0 (1 if the grids differ)."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--batch', type=int, default=1)
-    parser.add_argument('--size', type=int, default=256)
-    parser.add_argument('--repeats', type=int, default=50)
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--batch', type=cli.positive_int, default=1)
+    parser.add_argument('--size', type=cli.positive_int, default=256)
+    parser.add_argument('--repeats', type=cli.positive_int, default=50)
     parser.add_argument('--device', default='cpu')
     parser.add_argument('--json', help='also write the results here')
     args = parser.parse_args(argv)
+    try:
+        torch.empty(0, device=args.device)
+    except (RuntimeError, ValueError) as err:
+        raise cli.CLIError('--device', cli.one_line(err)) from None
+    if args.json:
+        cli.check_output_file(args.json, '--json')
 
     gen = torch.Generator().manual_seed(0)
     shape = (args.batch, 23, args.size, args.size)
@@ -95,7 +102,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     for name, ms in results.items():
         print_log(f'{name:<30} {ms:>10.2f}', logger='current')
     if args.json:
-        with open(args.json, 'w') as f:
+        with cli.atomic_output(args.json) as tmp, open(tmp, 'w') as f:
             json.dump(dict(results, identical=same, batch=args.batch), f,
                       indent=2)
     return 0 if same else 1

@@ -26,11 +26,12 @@ import sys
 from typing import List, Optional
 
 from skge_mm.benchmarking import route_logs_to_stderr
+from skge_mm.utils import cli
 from skge_mm.verification import compare_xlib, xlib_table
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
+    parser = cli.ArgumentParser(
         description=__doc__.split('\n\n')[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=__doc__.split('\n\n', 1)[1])
@@ -38,32 +39,38 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
                         help='source config (randomised; timm or mmseg)')
     parser.add_argument('config_b', metavar='CONFIG_B',
                         help='the same model on the other Swin impl')
-    parser.add_argument('--window-size', type=int, default=None,
+    parser.add_argument('--window-size', type=cli.positive_int,
+                        default=None,
                         help='override the window of every Swin in both')
-    parser.add_argument('--atol', type=float, default=1e-4)
-    parser.add_argument('--rtol', type=float, default=1e-4)
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--batch-size', type=int, default=1)
-    parser.add_argument('--tie-margin', type=float, default=1e-3,
+    parser.add_argument('--atol', type=cli.non_negative_float, default=1e-4)
+    parser.add_argument('--rtol', type=cli.non_negative_float, default=1e-4)
+    parser.add_argument('--seed', type=cli.non_negative_int, default=0)
+    parser.add_argument('--batch-size', type=cli.positive_int, default=1)
+    parser.add_argument('--tie-margin', type=cli.non_negative_float,
+                        default=1e-3,
                         help='seg top-2 gap treated as a tie (0: off)')
     parser.add_argument('--json', action='store_true',
                         help='print one JSON object instead of the table')
     return parser.parse_args(argv)
 
 
+@cli.tool_main(return_code=True)
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the check; returns the exit code (0 pass, 1 fail, 2 bad use)."""
     args = parse_args(argv)
+    for config in (args.config_a, args.config_b):
+        cli.check_input_file(config, 'config file')
     if args.json:
         route_logs_to_stderr()
     try:
-        report = compare_xlib(
-            args.config_a, args.config_b, window_size=args.window_size,
-            atol=args.atol, rtol=args.rtol, seed=args.seed,
-            batch_size=args.batch_size, tie_margin=args.tie_margin)
+        with cli.building(args.config_a):
+            report = compare_xlib(
+                args.config_a, args.config_b, window_size=args.window_size,
+                atol=args.atol, rtol=args.rtol, seed=args.seed,
+                batch_size=args.batch_size, tie_margin=args.tie_margin)
     except ValueError as exc:
-        print(f'check_xlib: {exc}', file=sys.stderr)
-        return 2
+        raise cli.CLIError(f'{args.config_a}, {args.config_b}',
+                           cli.one_line(exc)) from None
     if args.json:
         print(json.dumps(report.to_dict(), indent=2))
     else:

@@ -9,7 +9,9 @@ SRC is a state dict or a checkpoint holding one under ``state_dict`` (or
 (every Swin found is converted, other weights are copied as is), or a plain
 timm / official / mmseg Swin. Loaded with ``weights_only=True``; written with
 ``torch.save``. Optimizer and scheduler state are dropped (they are indexed
-by parameter order, which differs between the libraries).
+by parameter order, which differs between the libraries). DST is written
+through a temporary file, so a failed run leaves no partial output; expected
+failures print one line ``error: <file>: <what>`` and exit with status 2.
 """
 import argparse
 import sys
@@ -17,9 +19,10 @@ from typing import Dict, List, Optional
 
 import torch
 
-from skge_mm.engine import safe_torch_load
 from skge_mm.models.utils import (find_swin_roots, swin_mmseg_to_timm,
                                   swin_timm_to_mmseg)
+from skge_mm.utils import cli
+from skge_mm.utils.checkpoint_loading import read_checkpoint
 
 _CONVERTERS = {'mmseg': swin_timm_to_mmseg, 'timm': swin_mmseg_to_timm}
 
@@ -32,7 +35,7 @@ def _state_dict(obj: Dict) -> Dict[str, torch.Tensor]:
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('src', help='input checkpoint / state dict')
     parser.add_argument('dst', help='output file')
     parser.add_argument('--to', required=True, choices=sorted(_CONVERTERS),
@@ -40,17 +43,20 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+@cli.tool_main
 def main(argv: Optional[List[str]] = None) -> int:
     """Convert, print a summary; returns 0 (errors exit with a message)."""
     args = parse_args(argv)
-    src = safe_torch_load(args.src, map_location='cpu')
-    if not isinstance(src, dict):
-        raise SystemExit(f'{args.src}: expected a dict, got {type(src)}')
+    cli.check_output_file(args.dst, 'DST')
+    src = read_checkpoint(args.src)  # missing / truncated / unsafe / no dict
     try:
         out = _CONVERTERS[args.to](src)
     except (KeyError, ValueError) as exc:
-        raise SystemExit(f'{args.src}: {exc}') from None
-    torch.save(out, args.dst)
+        raise cli.CLIError(args.src, cli.one_line(
+            exc.args[0] if isinstance(exc, KeyError) and exc.args else exc)
+        ) from None
+    with cli.atomic_output(args.dst) as tmp:
+        torch.save(out, tmp)
     before, after = _state_dict(src), _state_dict(out)
     roots = find_swin_roots(before)
     print(f'{args.src} -> {args.dst} ({args.to})')

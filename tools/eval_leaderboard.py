@@ -8,7 +8,9 @@ Example::
 
 Global values are LB-2020's: sums over the records divided by the planned
 route count (``_checkpoint.progress[1]``), a missing route counting as 0.
-Exits with status 2 and a one-line error on unreadable or malformed input.
+Exits with status 2 and one line ``error: <file>: field `<path>`: <what>``
+on unreadable or malformed input (out-of-range shares, duplicated routes,
+numbers that do not fit a float, nesting deeper than 64 levels).
 """
 import argparse
 import json
@@ -17,12 +19,12 @@ from typing import List, Optional
 
 from skge_mm.evaluation.leaderboard import (PER_KM_MODES,
                                             LeaderboardFormatError,
-                                            compute_driving_score,
-                                            full_report)
+                                            compute_driving_score, full_report)
+from skge_mm.utils import cli
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
+    parser = cli.ArgumentParser(
         description='CARLA leaderboard Driving Score of a result file')
     parser.add_argument('results', help='leaderboard result JSON file')
     parser.add_argument(
@@ -30,7 +32,7 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
         help='recompute each route\'s infraction penalty from its infraction '
         'lists instead of using the stored per-route scores')
     parser.add_argument(
-        '--stop-penalty', type=float, default=0.8,
+        '--stop-penalty', type=cli.fraction, default=0.8,
         help='factor per stop infraction with --recompute (default 0.8; '
         'TF-2022 local runs used 1.0)')
     parser.add_argument(
@@ -44,16 +46,17 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+@cli.tool_main(return_code=True)
 def main(argv: Optional[List[str]] = None) -> int:
     args = parse_args(argv)
     try:
         result = compute_driving_score(args.results, recompute=args.recompute,
                                        stop_penalty=args.stop_penalty,
                                        per_km=args.per_km)
-    except (LeaderboardFormatError, ValueError) as err:
-        message = ' '.join(str(err).split())  # keep the error on one line
-        print(f'eval_leaderboard.py: error: {message}', file=sys.stderr)
-        return 2
+    except LeaderboardFormatError:
+        raise  # one line naming the file and field
+    except ValueError as err:  # bad settings
+        raise cli.CLIError('settings', cli.one_line(err)) from None
     if args.json:
         print(json.dumps(result.summary()))
         for note in result.notes:

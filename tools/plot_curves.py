@@ -17,6 +17,7 @@ from typing import List, Optional
 
 from mmengine.logging import print_log
 
+from skge_mm.utils import cli
 from skge_mm.visualization.driving_panel import save_png
 from skge_mm.visualization.training_curves import (collect_curves,
                                                    default_groups,
@@ -25,7 +26,7 @@ from skge_mm.visualization.training_curves import (collect_curves,
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('work_dir',
                         help='work dir, run folder or scalars.json')
     parser.add_argument('--out', default=None,
@@ -37,10 +38,22 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+@cli.tool_main
 def main(argv: Optional[List[str]] = None) -> str:
     args = parse_args(argv)
-    path = find_scalars_file(args.work_dir)
-    curves = collect_curves(*read_scalars(path))
+    if not osp.exists(args.work_dir):
+        raise cli.CLIError(args.work_dir, 'not found')
+    try:
+        path = find_scalars_file(args.work_dir)
+    except FileNotFoundError as err:
+        raise cli.CLIError(args.work_dir, cli.one_line(err).replace(
+            f' under {args.work_dir}', '')) from None
+    cli.check_input_file(path, 'scalars file')
+    try:
+        curves = collect_curves(*read_scalars(path))
+    except ValueError as err:  # names the file and line
+        text = cli.one_line(err).replace(f'{path}: ', '', 1)
+        raise cli.CLIError(path, text) from None
     if args.list:
         for key, curve in curves.items():  # a listing for the terminal
             kind = 'val' if curve.validation else 'train'
@@ -48,12 +61,20 @@ def main(argv: Optional[List[str]] = None) -> str:
         return path
     groups = ([k.split(',') for k in args.keys]
               if args.keys else default_groups(curves))
-    run = osp.basename(osp.dirname(osp.dirname(osp.abspath(path))))
-    image = plot_curves(curves, groups, title=f'{args.work_dir} ({run})')
+    missing = sorted({k for group in groups for k in group} - set(curves))
+    if missing:
+        raise cli.CLIKeyError('--keys', f'no scalar {missing} in {path}; '
+                              f'known: {sorted(curves)}')
+    if not groups:
+        raise cli.CLIError(path, 'no curves to plot')
     out = args.out or osp.join(
         args.work_dir if osp.isdir(args.work_dir) else osp.dirname(path),
         'curves.png')
-    save_png(image, out)
+    cli.check_output_file(out, '--out')
+    run = osp.basename(osp.dirname(osp.dirname(osp.abspath(path))))
+    image = plot_curves(curves, groups, title=f'{args.work_dir} ({run})')
+    with cli.atomic_output(out) as tmp:
+        save_png(image, tmp)
     print_log(f'curves of {path} written to {out}', logger='current')
     return out
 

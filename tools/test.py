@@ -3,23 +3,28 @@
     python tools/test.py CONFIG CHECKPOINT [--work-dir DIR] [--out FILE.json]
         [--cfg-options key=value ...] [--launcher none|pytorch]
 
-Writes the metrics as JSON (default: <work_dir>/test_metrics.json).
+Writes the metrics as JSON (default: <work_dir>/test_metrics.json). The
+checkpoint must fit the config's model exactly (every key and shape): one of
+another architecture is an error naming the first mismatched keys. Expected
+failures print one line ``error: <file or field>: <what>`` and exit with
+status 2, before any work and without leaving an output file.
 """
-import argparse
 import json
-import os
 import os.path as osp
 
 from mmengine.registry import RUNNERS
 from mmengine.runner import Runner
 
+from skge_mm.utils import cli
+from skge_mm.utils.checkpoint_loading import (load_checkpoint_strict,
+                                              read_checkpoint)
 from skge_mm.utils.runner_config import (add_runner_args, format_run_summary,
                                          load_runner_config, parse_runner_args)
 
 
 def parse_args(argv=None):
     """Parse ``argv`` (default: the command line)."""
-    parser = argparse.ArgumentParser(description='Test a driving model')
+    parser = cli.ArgumentParser(description='Test a driving model')
     parser.add_argument('config', help='test config file path')
     parser.add_argument('checkpoint', help='checkpoint file')
     parser.add_argument('--work-dir', help='the dir to save logs and metrics')
@@ -41,12 +46,29 @@ def _jsonable(value):
     return value
 
 
+@cli.tool_main
 def main(argv=None):
     """Test as the command line (or ``argv``) says; returns the metrics."""
     args = parse_args(argv)
-    cfg = load_runner_config(args.config, args.work_dir, args.cfg_options,
-                             args.launcher)
-    cfg.load_from = args.checkpoint
+    with cli.read_config(args.config):
+        cfg = load_runner_config(args.config, args.work_dir, None,
+                                 args.launcher)
+    cli.merge_cfg_options(cfg, args.cfg_options)
+    if args.work_dir is not None:  # the command line wins over the options
+        cfg.work_dir = args.work_dir
+    cli.check_runner_numbers(cfg, args.config)
+    missing = [key for key in ('test_dataloader', 'test_cfg', 'test_evaluator')
+               if not cfg.get(key)]
+    if missing:
+        raise cli.CLIError(args.config, f"no {', '.join(missing)}: nothing "
+                           'to test')
+    read_checkpoint(args.checkpoint)  # missing / truncated / unsafe: now
+    out = args.out or osp.join(cfg.work_dir, 'test_metrics.json')
+    cli.check_output_file(out, '--out')
+    cli.check_output_dir(cfg.work_dir, '--work-dir')
+    # the checkpoint is loaded strictly below, not by the Runner (which
+    # would load one of another architecture with strict=False)
+    cfg.load_from = None
     # mmengine's EarlyStoppingHook.before_run reads runner.train_loop, which
     # would build the training split (and index or generate its data) only
     # to test: it has nothing to do here.
@@ -55,17 +77,23 @@ def main(argv=None):
         if hook.get('type') != 'EarlyStoppingHook'
     ]
 
-    runner = (Runner.from_cfg(cfg)
-              if 'runner_type' not in cfg else RUNNERS.build(cfg))
+    with cli.removing_new_entries(cfg.work_dir):
+        with cli.building(args.config):
+            runner = (Runner.from_cfg(cfg)
+                      if 'runner_type' not in cfg else RUNNERS.build(cfg))
+        load_checkpoint_strict(runner.model, args.checkpoint,
+                               owner=args.config)
+    runner.logger.info(f'Load checkpoint from {args.checkpoint} (strict)')
+    cfg.load_from = args.checkpoint  # named in the summary
     runner.logger.info(
         format_run_summary(cfg, splits=('test', ), schedule=False,
                            world_size=runner.world_size))
-    metrics = runner.test()
-    out = args.out or osp.join(cfg.work_dir, 'test_metrics.json')
+    with cli.building(args.config):
+        metrics = runner.test()
     if runner.rank == 0:
-        os.makedirs(osp.dirname(osp.abspath(out)), exist_ok=True)
-        with open(out, 'w') as f:
-            json.dump(_jsonable(metrics), f, indent=2)
+        with cli.atomic_output(out) as tmp:
+            with open(tmp, 'w') as f:
+                json.dump(_jsonable(metrics), f, indent=2)
         runner.logger.info(f'metrics written to {out}')
     return metrics
 

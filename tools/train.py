@@ -2,29 +2,39 @@
 
     python tools/train.py CONFIG [--work-dir DIR] [--resume] [--amp]
         [--cfg-options key=value ...] [--launcher none|pytorch]
+
+One training per work dir: ``WORK_DIR/train.lock`` refuses a second one (a
+lock left by a killed run is taken over with a warning). ``--resume``
+continues from the checkpoint ``WORK_DIR/last_checkpoint`` names, or from the
+newest loadable one when that is truncated or corrupt, and says so
+(docs/reliability.md#checkpoints). Expected failures print one line
+``error: <file or field>: <what>`` and exit with status 2.
 """
-import argparse
 import logging
+import os
+import os.path as osp
 
 from mmengine.config import Config
 from mmengine.logging import print_log
 from mmengine.registry import RUNNERS
 from mmengine.runner import Runner
 
+from skge_mm.engine.plain_checkpoint import WorkDirLock, find_resume_checkpoint
+from skge_mm.utils import cli
 from skge_mm.utils.runner_config import (add_runner_args, format_run_summary,
                                          load_runner_config, parse_runner_args)
 
 
 def parse_args(argv=None):
     """Parse ``argv`` (default: the command line)."""
-    parser = argparse.ArgumentParser(description='Train a driving model')
+    parser = cli.ArgumentParser(description='Train a driving model')
     parser.add_argument('config', help='train config file path')
     parser.add_argument('--work-dir', help='the dir to save logs and models')
     parser.add_argument(
         '--resume',
         action='store_true',
         default=False,
-        help='resume from the latest checkpoint in the work_dir')
+        help='resume from the latest loadable checkpoint in the work_dir')
     parser.add_argument(
         '--amp',
         action='store_true',
@@ -38,35 +48,96 @@ def enable_amp(cfg: Config) -> None:
     """Switch the optimizer wrapper to mmengine's AmpOptimWrapper."""
     import torch
     if not torch.cuda.is_available():
-        raise SystemExit(
-            '--amp needs a CUDA device (mmengine\'s AmpOptimWrapper); this '
-            'machine has none. Train in float32, or on a GPU.')
+        raise cli.CLIError(
+            '--amp', 'needs a CUDA device (mmengine\'s AmpOptimWrapper); '
+            'this machine has none. Train in float32, or on a GPU.')
     optim_wrapper = cfg.optim_wrapper.type
     if optim_wrapper == 'AmpOptimWrapper':
         print_log('AMP training is already enabled in your config.',
                   logger='current', level=logging.WARNING)
         return
     if optim_wrapper != 'OptimWrapper':
-        raise SystemExit(f'--amp is only supported with OptimWrapper, but '
-                         f'{cfg.filename} sets optim_wrapper.type='
-                         f'{optim_wrapper!r}.')
+        raise cli.CLIError('--amp', f'only supported with OptimWrapper, but '
+                           f'{cfg.filename} sets optim_wrapper.type='
+                           f'{optim_wrapper!r}')
     cfg.optim_wrapper.type = 'AmpOptimWrapper'
     cfg.optim_wrapper.loss_scale = 'dynamic'
 
 
+def choose_resume_checkpoint(cfg: Config) -> list:
+    """Set ``cfg.load_from`` to the checkpoint ``--resume`` continues from.
+
+    Only when the config names none; see ``find_resume_checkpoint``.
+    Returns the notes to log (a fallback from a broken latest checkpoint).
+
+    Raises:
+        ResumeError: checkpoints exist but none loads.
+    """
+    if cfg.get('load_from'):
+        return []
+    hook = (cfg.get('default_hooks') or {}).get('checkpoint') or {}
+    out_dir = hook.get('out_dir')
+    if out_dir:
+        out_dir = osp.join(out_dir, osp.basename(
+            osp.normpath(cfg.work_dir)))
+    choice = find_resume_checkpoint(cfg.work_dir, out_dir)
+    if choice.path is not None:
+        cfg.load_from = choice.path
+    return choice.notes
+
+
+def _is_rank_zero() -> bool:
+    """Rank 0 of a launcher's processes (or the only process)."""
+    return os.environ.get('RANK', '0') == '0'
+
+
+@cli.tool_main
 def main(argv=None):
     """Train as the command line (or ``argv``) says; returns the Runner."""
     args = parse_args(argv)
-    cfg = load_runner_config(args.config, args.work_dir, args.cfg_options,
-                             args.launcher)
+    with cli.read_config(args.config):
+        cfg = load_runner_config(args.config, args.work_dir, None,
+                                 args.launcher)
+    cli.merge_cfg_options(cfg, args.cfg_options)
+    if args.work_dir is not None:  # the command line wins over the options
+        cfg.work_dir = args.work_dir
+    cli.check_runner_numbers(cfg, args.config)
     if args.amp:
         enable_amp(cfg)
+    cli.check_output_dir(cfg.work_dir, '--work-dir')
     cfg.resume = args.resume
 
-    runner = (Runner.from_cfg(cfg)
-              if 'runner_type' not in cfg else RUNNERS.build(cfg))
-    runner.logger.info(format_run_summary(cfg, world_size=runner.world_size))
-    runner.train()
+    existed = osp.isdir(cfg.work_dir)
+    lock = WorkDirLock(cfg.work_dir) if _is_rank_zero() else None
+    if lock is not None:
+        lock.acquire()  # before anything is written into the work dir
+    try:
+        with cli.removing_new_entries(cfg.work_dir):
+            notes = choose_resume_checkpoint(cfg) if args.resume else []
+            with cli.building(args.config):
+                runner = (Runner.from_cfg(cfg) if 'runner_type' not in cfg
+                          else RUNNERS.build(cfg))
+    except BaseException:
+        if lock is not None:
+            lock.release()
+        if not existed and osp.isdir(cfg.work_dir):
+            try:
+                os.rmdir(cfg.work_dir)  # only if the failed start left none
+            except OSError:
+                pass
+        raise
+    try:
+        if lock is not None and lock.stale:
+            runner.logger.warning(lock.stale)
+        for note in notes:
+            runner.logger.warning(note)
+        runner.logger.info(
+            format_run_summary(cfg, world_size=runner.world_size))
+        with cli.building(args.config):
+            runner.train()
+    finally:
+        if lock is not None:
+            lock.release()
     return runner
 
 

@@ -9,64 +9,72 @@ writes one PNG per sample (samples 0, K, 2K, ... up to N of them) to DIR
 (default ``work_dirs/<config name>/vis_<split>``): the camera crop with the
 true and predicted waypoints, true and predicted seg, the SDC BEV and the
 controls. The real x13 model takes about 0.3 s per sample on a CPU.
+
+The checkpoint must fit the config's model exactly (every key and shape).
+Expected failures print one line ``error: <file or field>: <what>`` and exit
+with status 2 before any panel is written.
 """
 import argparse
 import os.path as osp
 from typing import List, Optional
 
 import torch
-from mmengine.config import Config, DictAction
+from mmengine.config import DictAction
 from mmengine.dataset import pseudo_collate
 from mmengine.logging import print_log
 from mmengine.registry import init_default_scope
-from mmengine.runner import load_checkpoint
 from mmseg.registry import DATASETS, MODELS
 from tqdm import tqdm
 
-from skge_mm.visualization import (panel_file_name, prediction_panel,
-                                   save_png)
+from skge_mm.utils import cli
+from skge_mm.utils.checkpoint_loading import (load_checkpoint_strict,
+                                              read_checkpoint)
+from skge_mm.visualization import panel_file_name, prediction_panel, save_png
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('config', help='config file')
     parser.add_argument('checkpoint', help='checkpoint file')
     parser.add_argument('--out', help='output folder (default: '
                         'work_dirs/<config name>/vis_<split>)')
-    parser.add_argument('--num', type=int, default=8,
+    parser.add_argument('--num', type=cli.positive_int, default=8,
                         help='number of panels (default 8)')
     parser.add_argument('--split', choices=['val', 'test'], default='val',
                         help='dataset split of the config (default val)')
-    parser.add_argument('--step', type=int, default=1,
+    parser.add_argument('--step', type=cli.positive_int, default=1,
                         help='draw every K-th sample (default 1)')
     parser.add_argument(
         '--device', default='cuda' if torch.cuda.is_available() else 'cpu',
         help='device of the model (default: cuda when available)')
     parser.add_argument('--cfg-options', nargs='+', action=DictAction,
                         help='override settings in the config')
-    args = parser.parse_args(argv)
-    if args.num < 1 or args.step < 1:
-        parser.error('--num and --step must be >= 1')
-    return args
+    return parser.parse_args(argv)
 
 
+@cli.tool_main
 def main(argv: Optional[List[str]] = None) -> List[str]:
     args = parse_args(argv)
-    cfg = Config.fromfile(args.config)
-    if args.cfg_options:
-        cfg.merge_from_dict(args.cfg_options)
+    cfg = cli.load_config(args.config, args.cfg_options)
     init_default_scope(cfg.get('default_scope', 'mmseg'))
     loader = cfg.get(f'{args.split}_dataloader')
     if not loader or 'dataset' not in loader:
-        raise KeyError(f'{args.config}: no {args.split}_dataloader.dataset')
-    dataset = DATASETS.build(loader['dataset'])
-    model = MODELS.build(cfg.model)
-    load_checkpoint(model, args.checkpoint, map_location='cpu')
-    model.to(args.device).eval()
-
+        raise cli.CLIError(args.config,
+                           f'no {args.split}_dataloader.dataset')
+    if 'model' not in cfg:
+        raise cli.CLIError(args.config, "no 'model'")
+    read_checkpoint(args.checkpoint)  # missing / truncated / unsafe: now
     out_dir = args.out or osp.join(
         'work_dirs', osp.splitext(osp.basename(args.config))[0],
         f'vis_{args.split}')
+    cli.check_output_dir(out_dir, '--out')
+    with cli.building(args.config):
+        model = MODELS.build(cfg.model)
+    load_checkpoint_strict(model, args.checkpoint, owner=args.config)
+    model.to(args.device).eval()
+    with cli.building(args.config):
+        dataset = DATASETS.build(loader['dataset'])
+
     indices = list(range(0, len(dataset), args.step))[:args.num]
     written = []
     for index in tqdm(indices, desc='panels', unit='sample'):

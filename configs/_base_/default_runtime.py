@@ -13,7 +13,9 @@ default_hooks = dict(
     timer=dict(type='IterTimerHook'),
     logger=dict(type='LoggerHook', interval=10, log_metric_by_epoch=True),
     param_scheduler=dict(type='ParamSchedulerHook'),
-    checkpoint=dict(type='CheckpointHook', by_epoch=True, interval=1,
+    # mmengine's CheckpointHook, but a kill during a save cannot lose the
+    # last checkpoint (docs/reliability.md#checkpoints)
+    checkpoint=dict(type='AtomicCheckpointHook', by_epoch=True, interval=1,
                     max_keep_ckpts=3),
     sampler_seed=dict(type='DistSamplerSeedHook'),
 )

@@ -3,12 +3,13 @@ from .agent_settings import AgentSettings, load_agent_settings
 from .control_fusion import (FUSION_MODES, X13_LWS, ControlFusion, Controls,
                              FusionResult, control_weights_from_lws,
                              prepare_mlp_controls)
+from .fail_safe import (UnsafeInputError, camera_sizes, check_frame,
+                        check_prediction, check_readings)
 from .leaderboard_base import LEADERBOARD_AVAILABLE, AutonomousAgent, Track
 from .model_loading import build_driving_model
 from .pid import SPEED_GAINS, TURN_GAINS, PIDController, PIDOutput, WaypointPID
 from .route_planner import (GPS_SCALE, RoadOption, RoutePlanner,
-                            downsample_route, gps_to_metres,
-                            road_option_value)
+                            downsample_route, gps_to_metres, road_option_value)
 from .sensor_input import (CarlaSensorDecoder, ModelInputBuilder, SensorFrame,
                            SensorInputError, bgra_depth_to_metres, bgra_to_rgb,
                            local_target, x13_sensor_rig)
@@ -19,7 +20,9 @@ from .vehicle_control import (CARLA_AVAILABLE, PlainVehicleControl,
 __all__ = [
     'AgentSettings', 'load_agent_settings', 'FUSION_MODES', 'X13_LWS',
     'ControlFusion', 'Controls', 'FusionResult', 'control_weights_from_lws',
-    'prepare_mlp_controls', 'LEADERBOARD_AVAILABLE', 'AutonomousAgent',
+    'prepare_mlp_controls', 'UnsafeInputError', 'camera_sizes',
+    'check_frame', 'check_prediction', 'check_readings',
+    'LEADERBOARD_AVAILABLE', 'AutonomousAgent',
     'Track', 'build_driving_model', 'SPEED_GAINS', 'TURN_GAINS',
     'PIDController', 'PIDOutput', 'WaypointPID', 'GPS_SCALE', 'RoadOption',
     'RoutePlanner', 'downsample_route', 'gps_to_metres', 'road_option_value',

@@ -28,7 +28,9 @@ class AgentSettings:
         route_min_distance: route node reached within this, metres (4.0).
         route_max_distance: route look-ahead, metres (50.0).
         crop_size: centre-crop side, pixels (256).
-        nan_compass_to_zero: NaN compass → 0 (x13's agent: no guard).
+        nan_compass_to_zero: the sensor decoder's NaN compass → 0 (x13's
+            agent: no guard); the agent itself brakes on a tick with a NaN
+            compass either way (its fail-safe, docs/reliability.md#bad-input).
         device: torch device, default ``cuda`` when available else ``cpu``.
     """
 

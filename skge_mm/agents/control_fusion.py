@@ -1,4 +1,7 @@
-"""x13's four policy-fusion modes of the PID and MLP agents (x13 spec §7)."""
+"""x13's four policy-fusion modes of the PID and MLP agents.
+
+See docs/evaluation.md#driving-agent.
+"""
 from dataclasses import asdict, dataclass
 from typing import Any, Dict, Sequence, Tuple
 

@@ -14,8 +14,7 @@ from .route_planner import downsample_route
 PLAN_SAMPLE_DISTANCE = 50
 
 try:
-    from leaderboard.autoagents.autonomous_agent import (AutonomousAgent,
-                                                         Track)
+    from leaderboard.autoagents.autonomous_agent import AutonomousAgent, Track
     LEADERBOARD_AVAILABLE = True
 except ImportError:  # no leaderboard installed: tests, offline tools
     LEADERBOARD_AVAILABLE = False

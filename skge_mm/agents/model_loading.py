@@ -5,8 +5,9 @@ import torch
 from mmengine.config import Config
 from mmengine.logging import print_log
 from mmengine.registry import init_default_scope
-from mmengine.runner import load_checkpoint
 from mmseg.registry import MODELS
+
+from skge_mm.utils.checkpoint_loading import load_checkpoint_strict
 
 WARNING = 30
 
@@ -20,9 +21,10 @@ def build_driving_model(config: str, checkpoint: Optional[str] = None,
                         device: Optional[str] = None) -> torch.nn.Module:
     """``MODELS.build(cfg.model)``, weights loaded, in eval mode on device.
 
-    The checkpoint goes through mmengine's ``load_checkpoint`` (so our
-    ``weights_only`` loader applies) with ``strict=True``: a checkpoint of
-    another architecture fails loudly instead of driving with random layers.
+    The checkpoint is loaded ``weights_only`` and strictly
+    (``load_checkpoint_strict``): a checkpoint of another architecture fails
+    with ``CheckpointLoadError`` naming the first mismatched keys instead of
+    driving with random layers.
 
     Args:
         config: mmengine config file with a ``model`` dict.
@@ -39,5 +41,5 @@ def build_driving_model(config: str, checkpoint: Optional[str] = None,
                   'with randomly initialised weights', 'current',
                   level=WARNING)
     else:
-        load_checkpoint(model, checkpoint, map_location='cpu', strict=True)
+        load_checkpoint_strict(model, checkpoint, owner=config)
     return model.to(device or default_device()).eval()

@@ -1,4 +1,7 @@
-"""x13's PID controllers and its waypoint-following PID agent (x13 spec §7)."""
+"""x13's PID controllers and its waypoint-following PID agent.
+
+See docs/evaluation.md#driving-agent.
+"""
 from collections import deque
 from dataclasses import dataclass
 from typing import Sequence

@@ -1,4 +1,6 @@
-"""GPS route handling of the TransFuser-2021 / x13 agents (x13 spec §8).
+"""GPS route handling of the TransFuser-2021 / x13 agents.
+
+See docs/evaluation.md#driving-agent.
 
 Positions are in the measurement frame of the dataset: ``(lat, lon)``
 times the CARLA 0.9.10 scale, i.e. x ≈ north, y ≈ east, metres.

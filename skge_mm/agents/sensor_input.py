@@ -1,4 +1,6 @@
-"""CARLA sensor readings → the model's input sample (x13 spec §2, §8).
+"""CARLA sensor readings → the model's input sample.
+
+See docs/data.md#input-normalisation and docs/evaluation.md#driving-agent.
 
 The leaderboard hands an agent ``input_data[sensor_id] = (frame, data)``:
 cameras as uint8 BGRA ``[H, W, 4]``, GNSS as ``[lat, lon, alt]``, IMU as
@@ -55,14 +57,17 @@ def bgra_to_rgb(frame: np.ndarray) -> np.ndarray:
     return frame[..., 2::-1]
 
 
-def bgra_depth_to_metres(frame: np.ndarray) -> np.ndarray:
+def bgra_depth_to_metres(frame: np.ndarray,
+                         rounding: str = 'float32') -> np.ndarray:
     """CARLA depth frame uint8 [H, W, 4] (B, G, R, A) → float32 metres.
 
     metres = 1000 (R + 256 G + 65536 B) / (256^3 - 1), with R = channel 2
     and B = channel 0 of the BGRA frame. x13 gets there through BGRA → RGB
     → BGR and weights [B, G, R] by [65536, 256, 1]: the same value.
+    ``rounding``: as in ``skge_mm.datasets.carla_io.decode_depth``
+    (``'x13'``: x13's float rounding bit for bit).
     """
-    return decode_depth(bgra_to_rgb(frame))
+    return decode_depth(bgra_to_rgb(frame), rounding)
 
 
 @dataclass
@@ -128,11 +133,15 @@ class CarlaSensorDecoder:
         nan_compass_to_zero: replace a NaN compass by 0, as the training
             loader does with NaN ``theta``. x13's agent does not; set False
             to reproduce it exactly (a NaN then reaches the target point).
+        depth_rounding: ``'float32'`` or ``'x13'``, as the training
+            pipeline's ``LoadCarlaDepth(rounding=...)``.
     """
 
     def __init__(self, ids: Mapping[str, str] = X13_SENSOR_IDS,
                  gps_mean=GPS_MEAN, gps_scale=GPS_SCALE,
-                 nan_compass_to_zero: bool = True) -> None:
+                 nan_compass_to_zero: bool = True,
+                 depth_rounding: str = 'float32') -> None:
+        self.depth_rounding = depth_rounding
         self.ids = dict(X13_SENSOR_IDS, **ids)
         self.gps_mean, self.gps_scale = gps_mean, gps_scale
         self.nan_compass_to_zero = nan_compass_to_zero
@@ -140,7 +149,8 @@ class CarlaSensorDecoder:
     def __call__(self, input_data: Mapping[str, Any]) -> SensorFrame:
         ids = self.ids
         rgb = bgra_to_rgb(_camera(input_data, ids['rgb']))
-        depth = bgra_depth_to_metres(_camera(input_data, ids['depth']))
+        depth = bgra_depth_to_metres(_camera(input_data, ids['depth']),
+                                     self.depth_rounding)
         if rgb.shape[:2] != depth.shape:
             raise SensorInputError(
                 f"sensors {ids['rgb']!r} / {ids['depth']!r}: field image: "

@@ -1,9 +1,13 @@
-"""SKGE-Swin / x13 CARLA leaderboard-1.0 agent (x13 spec §7-§8).
+"""SKGE-Swin / x13 CARLA leaderboard-1.0 agent.
+
+See docs/evaluation.md#driving-agent.
 
 Run it with the leaderboard as ``--agent=<path of this file>
 --agent-config=<agent .json or mmengine .py config>``. The leaderboard
 imports this file as a top-level module, so it uses absolute imports only.
 """
+import math
+from collections import Counter
 from typing import Any, Dict, List, Optional
 
 import torch
@@ -12,16 +16,22 @@ from mmengine.logging import print_log
 from skge_mm.agents.agent_settings import AgentSettings, load_agent_settings
 from skge_mm.agents.control_fusion import (ControlFusion, FusionResult,
                                            prepare_mlp_controls)
+from skge_mm.agents.fail_safe import (UnsafeInputError, camera_sizes,
+                                      check_frame, check_prediction,
+                                      check_readings)
 from skge_mm.agents.leaderboard_base import AutonomousAgent, Track
 from skge_mm.agents.model_loading import build_driving_model
 from skge_mm.agents.pid import WaypointPID
 from skge_mm.agents.route_planner import RoutePlanner, road_option_value
-from skge_mm.agents.sensor_input import (CarlaSensorDecoder,
-                                         ModelInputBuilder, x13_sensor_rig)
+from skge_mm.agents.sensor_input import (CarlaSensorDecoder, ModelInputBuilder,
+                                         SensorInputError, x13_sensor_rig)
 from skge_mm.agents.vehicle_control import make_vehicle_control
+from skge_mm.datasets.carla_io import CarlaDataError
 from skge_mm.structures import DrivingDataSample
 
 WARNING = 30
+#: a fault repeated tick after tick is logged once per this many ticks (1 s)
+REPEAT_LOG_TICKS = 20
 
 
 def get_entry_point() -> str:
@@ -40,6 +50,17 @@ class SKGEAgent(AutonomousAgent):
     controls (:meth:`control`). Returns a ``carla.VehicleControl`` (or
     ``PlainVehicleControl`` without CARLA). The last tick's details are in
     :attr:`control_metadata` (JSON-ready).
+
+    Fail-safe (docs/reliability.md#bad-input): a tick whose sensor readings
+    are missing, malformed, not finite, out of their physical range or not
+    of the size :meth:`sensors` declares, or whose model output is not
+    finite, is an **emergency stop**: brake 1, throttle 0, steer held at the
+    last good tick's value; the route planner and the PID windows are left
+    as they were. Each is logged in one line with its reason (a fault that
+    repeats is logged once per second) and counted in
+    :attr:`emergency_stops` (total), :attr:`emergency_reasons` (per kind)
+    and :attr:`last_emergency_reason`; that tick's
+    ``control_metadata['emergency_stop']`` is True.
 
     Args:
         path_to_conf_file: agent ``.json`` or mmengine ``.py`` config; see
@@ -68,6 +89,13 @@ class SKGEAgent(AutonomousAgent):
         self.route_planner: Optional[RoutePlanner] = None
         self.step = -1
         self.control_metadata: Dict[str, Any] = {}
+        self.camera_sizes = camera_sizes(self.sensors())
+        self.emergency_stops = 0
+        self.emergency_reasons: Counter = Counter()
+        self.last_emergency_reason: Optional[str] = None
+        self._last_steer = 0.0
+        self._repeats = 0
+        self._previous_reason: Optional[str] = None
         print_log(f'SKGEAgent: {type(self.model).__name__} from '
                   f'{settings.config}, control {settings.control_option}',
                   'current')
@@ -99,30 +127,85 @@ class SKGEAgent(AutonomousAgent):
                           mode='predict')[0]
 
     def control(self, pred: DrivingDataSample, speed: float) -> FusionResult:
-        """x13's PID agent on the waypoints, MLP post-processing, fusion."""
+        """x13's PID agent on the waypoints, MLP post-processing, fusion.
+
+        Raises:
+            UnsafeInputError: the fused controls are not finite; the PID
+                windows are then restored to their state before the call.
+        """
         mlp = prepare_mlp_controls(float(pred.pred_steer),
                                    float(pred.pred_throttle),
                                    float(pred.pred_brake),
                                    self.settings.max_throttle)
-        return self.fusion(
+        windows = (list(self.pid.turn.window), list(self.pid.speed.window))
+        fused = self.fusion(
             self.pid.step(pred.pred_waypoints.cpu().numpy(), speed), mlp)
+        if not all(map(math.isfinite,
+                       (fused.steer, fused.throttle, fused.brake))):
+            self.pid.turn.window.extend(windows[0])
+            self.pid.speed.window.extend(windows[1])
+            raise UnsafeInputError('control', 'fused controls: not finite')
+        return fused
+
+    def emergency_stop(self, reason: str, timestamp: float,
+                       kind: str = 'sensor input') -> Any:
+        """This tick's fail-safe control: brake 1, throttle 0, steer held.
+
+        Counts and logs the stop (see the class doc) and records it in
+        :attr:`control_metadata`.
+
+        Args:
+            reason: one line naming the sensor or output and what is wrong.
+            timestamp: the tick's simulation time, s.
+            kind: group the stop is counted under.
+        """
+        self.emergency_stops += 1
+        self.emergency_reasons[kind] += 1
+        self._repeats = self._repeats + 1 if \
+            reason == self._previous_reason else 1
+        self.last_emergency_reason = self._previous_reason = reason
+        if self._repeats % REPEAT_LOG_TICKS == 1 or REPEAT_LOG_TICKS == 1:
+            again = f' ({self._repeats} ticks in a row)' \
+                if self._repeats > 1 else ''
+            print_log(f'SKGEAgent: emergency stop at step {self.step} '
+                      f'(brake 1, throttle 0, steer held at '
+                      f'{self._last_steer:.3f}): {reason}{again}', 'current',
+                      level=WARNING)
+        self.control_metadata = dict(
+            step=self.step, timestamp=float(timestamp), emergency_stop=True,
+            reason=reason, steer=self._last_steer, throttle=0.0, brake=1.0,
+            mode=self.settings.control_option)
+        return make_vehicle_control(self._last_steer, 0.0, 1.0)
 
     def run_step(self, input_data: Dict[str, Any], timestamp: float) -> Any:
-        """One tick: sensors → model → fused ``VehicleControl``."""
+        """One tick: sensors → model → fused ``VehicleControl``.
+
+        Bad sensor readings or model outputs give :meth:`emergency_stop`.
+        """
         if self.route_planner is None:
             self._init_route()
         self.step += 1
-        frame = self.decoder(input_data)
-        if frame.compass_was_nan:
-            print_log(f'SKGEAgent: NaN compass at step {self.step} set to 0',
-                      'current', level=WARNING)
-        next_xy, next_cmd = self.route_planner.run_step(frame.position)
-        sample = self.input_builder(frame, next_xy,
-                                    road_option_value(next_cmd), self.step)
-        pred = self.predict(sample)
-        fused = self.control(pred, frame.speed)
+        route = self.route_planner.route.copy()
+        try:
+            check_readings(input_data, self.decoder.ids, self.camera_sizes)
+            frame = self.decoder(input_data)
+            check_frame(frame, self.decoder.ids['depth'])
+            next_xy, next_cmd = self.route_planner.run_step(frame.position)
+            sample = self.input_builder(frame, next_xy,
+                                        road_option_value(next_cmd),
+                                        self.step)
+            pred = self.predict(sample)
+            check_prediction(pred)
+            fused = self.control(pred, frame.speed)
+        except (SensorInputError, CarlaDataError) as err:
+            self.route_planner.route = route  # as before this tick
+            return self.emergency_stop(
+                str(err), timestamp, getattr(err, 'kind', 'sensor input'))
+        self._last_steer = fused.steer
+        self._repeats, self._previous_reason = 0, None
         self.control_metadata = dict(
             step=self.step, timestamp=float(timestamp), **fused.to_dict(),
+            emergency_stop=False,
             speed=frame.speed, waypoints=pred.pred_waypoints.cpu().tolist(),
             red_light=float(pred.get('pred_red_light', float('nan'))),
             stop_sign=float(pred.get('pred_stop_sign', float('nan'))),

@@ -1,10 +1,13 @@
-"""Reading and writing the TransFuser-2021 / x13 file formats (x13 spec §1.3).
+"""Reading and writing the TransFuser-2021 / x13 file formats.
+
+See docs/data.md#file-formats.
 
 Every reader raises :class:`CarlaDataError` naming the file and the field,
 so the dataset can either skip the frame (lenient) or stop (strict).
 The cheap header checks (:func:`png_header`, :func:`npy_header`) let the
 index validate a whole dataset without decoding a single image.
 """
+import errno
 import json
 import math
 import os
@@ -23,12 +26,31 @@ PNG_GREY, PNG_RGB, PNG_RGBA = 0, 2, 6
 _PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 _PNG_IEND = b'\x00\x00\x00\x00IEND\xaeB`\x82'
 
-#: measurement keys x13 reads (x13 spec §1.3), with the dataset field each
-#: one feeds; ``x``/``y`` are the position, ``theta`` may be NaN (→ 0).
+#: measurement keys x13 reads (docs/data.md#file-formats), each feeding one
+#: dataset field; ``x``/``y`` are the position, ``theta`` may be NaN (→ 0).
 MEASUREMENT_KEYS = ('x', 'y', 'theta', 'speed', 'x_command', 'y_command',
                     'steer', 'throttle', 'brake', 'command',
                     'is_red_light_present', 'is_stop_sign_present')
 POSITION_KEYS = ('x', 'y')
+
+#: largest GNSS position, metres: latitude 90° / longitude 180° at the
+#: CARLA 0.9.10 scale (``x`` north, ``y`` east, as in the measurements)
+POSITION_LIMITS_M = (90 * 111324.60662786, 180 * 111319.490945)
+#: physical range of every measurement key, after the float32 cast the
+#: model sees (docs/data.md#bad-data); bounds are inclusive
+MEASUREMENT_RANGES: Dict[str, Tuple[float, float]] = dict(
+    x=(-POSITION_LIMITS_M[0], POSITION_LIMITS_M[0]),
+    y=(-POSITION_LIMITS_M[1], POSITION_LIMITS_M[1]),
+    x_command=(-POSITION_LIMITS_M[0], POSITION_LIMITS_M[0]),
+    y_command=(-POSITION_LIMITS_M[1], POSITION_LIMITS_M[1]),
+    theta=(-2 * math.pi, 2 * math.pi), speed=(-5.0, 60.0),
+    steer=(-1.0, 1.0), throttle=(0.0, 1.0), brake=(0.0, 1.0),
+    is_red_light_present=(0.0, 1.0), is_stop_sign_present=(0.0, 1.0))
+#: keys that may be JSON booleans (``brake`` is one in the real files)
+FLAG_KEYS = ('brake', 'is_red_light_present', 'is_stop_sign_present')
+#: CARLA RoadOption values a ``command`` may take
+COMMAND_VALUES = (-1, 1, 2, 3, 4, 5, 6)
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 class CarlaDataError(ValueError):
@@ -50,6 +72,18 @@ class CarlaDataError(ValueError):
         super().__init__(f'{msg} ({detail})' if detail else msg)
 
 
+def os_error(path: str, err: OSError,
+             field: str = 'file') -> CarlaDataError:
+    """The :class:`CarlaDataError` of an ``OSError`` raised on ``path``.
+
+    Reason ``'symlink loop'`` for ``ELOOP`` (a link pointing back at
+    itself), ``'unreadable file'`` otherwise.
+    """
+    reason = 'symlink loop' if err.errno == errno.ELOOP else \
+        'unreadable file'
+    return CarlaDataError(path, field, reason, str(err))
+
+
 def png_header(path: str) -> Tuple[int, int, int]:
     """Width, height and colour type of a PNG, checked to be complete.
 
@@ -68,7 +102,7 @@ def png_header(path: str) -> Tuple[int, int, int]:
     except FileNotFoundError:
         raise CarlaDataError(path, 'file', 'missing file') from None
     except OSError as err:
-        raise CarlaDataError(path, 'file', 'unreadable file', str(err))
+        raise os_error(path, err) from None
     if len(head) < 26 or head[:8] != _PNG_SIGNATURE or head[12:16] != b'IHDR':
         raise CarlaDataError(path, 'file', 'unreadable file', 'not a PNG')
     if tail != _PNG_IEND:
@@ -95,7 +129,9 @@ def npy_header(path: str) -> Tuple[Tuple[int, ...], np.dtype]:
         size = os.path.getsize(path)
     except FileNotFoundError:
         raise CarlaDataError(path, 'file', 'missing file') from None
-    except (OSError, ValueError) as err:
+    except OSError as err:
+        raise os_error(path, err) from None
+    except ValueError as err:
         raise CarlaDataError(path, 'file', 'unreadable file', str(err))
     if dtype.hasobject:
         raise CarlaDataError(path, 'dtype', 'unreadable file',
@@ -122,7 +158,7 @@ def read_png(path: str, colour_type: int) -> np.ndarray:
     except FileNotFoundError:
         raise CarlaDataError(path, 'file', 'missing file') from None
     except OSError as err:
-        raise CarlaDataError(path, 'file', 'unreadable file', str(err))
+        raise os_error(path, err) from None
     # cv2 rather than PIL: it decodes these PNGs about 2x faster
     img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if buf.size else None
     if img is None or img.dtype != np.uint8:
@@ -141,9 +177,9 @@ def read_rgb(path: str) -> np.ndarray:
     return read_png(path, PNG_RGB)
 
 
-def read_depth(path: str) -> np.ndarray:
+def read_depth(path: str, rounding: str = 'float32') -> np.ndarray:
     """CARLA depth PNG → float32 [H, W] metres (see :func:`decode_depth`)."""
-    return decode_depth(read_png(path, PNG_RGB))
+    return decode_depth(read_png(path, PNG_RGB), rounding)
 
 
 def read_seg(path: str) -> np.ndarray:
@@ -162,8 +198,26 @@ def write_png(path: str, img: np.ndarray, compression: int = 1) -> None:
         f.write(buf.tobytes())
 
 
-def decode_depth(rgb: np.ndarray) -> np.ndarray:
-    """CARLA depth PNG (uint8 [..., 3], R, G, B order) → float32 metres."""
+#: float rounding of :func:`decode_depth`
+DEPTH_ROUNDINGS = ('float32', 'x13')
+
+
+def decode_depth(rgb: np.ndarray, rounding: str = 'float32') -> np.ndarray:
+    """CARLA depth PNG (uint8 [..., 3], R, G, B order) → float32 metres.
+
+    ``rounding='float32'``: the code times one float32 constant
+    1000 / (256^3 - 1). ``'x13'``: x13's rounding, bit for bit: the code
+    divided by 256^3 - 1 in float64, rounded to float32, then times 1000 in
+    float32 (its loader normalises, its model multiplies); for 23 % of the
+    codes this is 1 ulp away from the other (docs/data.md#file-formats).
+    """
+    if rounding == 'x13':
+        code = rgb.astype(np.float64) @ np.array([1.0, 256.0, 65536.0])
+        norm = (code / float(DEPTH_CODE_MAX)).astype(np.float32)
+        return norm * np.float32(DEPTH_FAR_M)
+    if rounding != 'float32':
+        raise ValueError(f'decode_depth: rounding must be one of '
+                         f'{DEPTH_ROUNDINGS}, got {rounding!r}')
     code = rgb.astype(np.float32) @ np.array([1.0, 256.0, 65536.0],
                                              np.float32)
     return code * np.float32(DEPTH_FAR_M / DEPTH_CODE_MAX)
@@ -177,6 +231,50 @@ def encode_depth(metres: np.ndarray) -> np.ndarray:
                     axis=-1).astype(np.uint8)
 
 
+def _number(path: str, key: str, value: Any) -> float:
+    """One measurement value, checked as the model sees it (float32).
+
+    Types: ``command`` an integer; ``FLAG_KEYS`` a number or a boolean;
+    every other key a number (a string such as ``"26.18"`` or a boolean is
+    a wrong type). NaN is returned as NaN (the caller decides); a value
+    that is infinite in float32 (e.g. ``1e300``) or outside
+    :data:`MEASUREMENT_RANGES` / :data:`COMMAND_VALUES` is an error.
+    """
+    flag = key in FLAG_KEYS
+    if key == 'command':
+        ok = isinstance(value, int) and not isinstance(value, bool)
+        expected = 'an integer'
+    else:
+        ok = isinstance(value, (int, float)) and (
+            flag or not isinstance(value, bool))
+        expected = 'a number or a boolean' if flag else 'a number'
+    if not ok:
+        raise CarlaDataError(path, key, 'wrong type',
+                             f'{value!r} ({type(value).__name__}), expected '
+                             f'{expected}')
+    try:
+        number = float(value)
+    except OverflowError:  # an integer too large for a float
+        number = math.inf
+    if math.isnan(number):
+        return number
+    if not abs(number) <= FLOAT32_MAX:
+        raise CarlaDataError(path, key, 'not finite in float32',
+                             f'{str(value)[:40]} is inf as float32')
+    if key == 'command':
+        if value not in COMMAND_VALUES:
+            raise CarlaDataError(path, key, 'out of range',
+                                 f'{value} is not a RoadOption value '
+                                 f'{COMMAND_VALUES}')
+        return number
+    low, high = MEASUREMENT_RANGES.get(key, (-math.inf, math.inf))
+    seen = float(np.float32(number))  # bounds in float32 too (2 pi)
+    if not float(np.float32(low)) <= seen <= float(np.float32(high)):
+        raise CarlaDataError(path, key, 'out of range',
+                             f'{seen:g} outside [{low:g}, {high:g}]')
+    return number
+
+
 def read_measurements(path: str,
                       keys: Tuple[str, ...] = MEASUREMENT_KEYS
                       ) -> Dict[str, Any]:
@@ -184,40 +282,41 @@ def read_measurements(path: str,
 
     The real files may hold the non-strict JSON token ``NaN`` (for
     ``theta``); Python's json accepts it. NaN ``theta`` becomes 0 as in x13;
-    a NaN in any other numeric key is an error.
+    a NaN in any other key is an error. Every value is checked for its type,
+    for being finite in float32 and for its physical range
+    (:data:`MEASUREMENT_RANGES`, docs/data.md#bad-data).
 
     Returns:
-        dict with the requested keys; ``brake`` as float, ``command`` as int,
-        ``theta_was_nan`` (bool) added.
+        dict with the requested keys as floats (``brake`` and the flags
+        too), ``command`` as int, ``theta_was_nan`` (bool) added.
 
     Raises:
-        CarlaDataError: missing or invalid file, missing key, NaN value.
+        CarlaDataError: missing or invalid file, missing key, wrong type,
+            NaN, not finite in float32 or out of range; its ``field`` is the
+            JSON key.
     """
     try:
         with open(path, 'r') as f:
             raw = json.load(f)
     except FileNotFoundError:
         raise CarlaDataError(path, 'file', 'missing file') from None
-    except (OSError, ValueError) as err:
-        raise CarlaDataError(path, 'file', 'invalid JSON', str(err))
+    except OSError as err:
+        raise os_error(path, err) from None
+    except (ValueError, RecursionError) as err:  # bad JSON, deep nesting
+        raise CarlaDataError(path, 'file', 'invalid JSON',
+                             str(err)[:200]) from None
     if not isinstance(raw, dict):
         raise CarlaDataError(path, 'file', 'invalid JSON', 'not an object')
     out: Dict[str, Any] = {}
     for key in keys:
         if key not in raw:
             raise CarlaDataError(path, key, 'missing JSON key')
-        value = raw[key]
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise CarlaDataError(path, key, 'invalid value',
-                                 f'{value!r} is not a number') from None
-        out[key] = value
+        out[key] = _number(path, key, raw[key])
     out['theta_was_nan'] = 'theta' in out and math.isnan(out['theta'])
     if out['theta_was_nan']:
         out['theta'] = 0.0
     for key in keys:
-        if not math.isfinite(out[key]):
+        if math.isnan(out[key]):
             reason = 'NaN position' if key in POSITION_KEYS else 'NaN value'
             raise CarlaDataError(path, key, reason)
     if 'command' in out:
@@ -229,7 +328,8 @@ def read_lidar(path: str) -> np.ndarray:
     """``lidar/NNNN.npy`` → float32 [N, 4] (x, y, z, intensity), sensor frame.
 
     Raises:
-        CarlaDataError: missing, unreadable, or not an [N, >=3] array.
+        CarlaDataError: missing, unreadable, not an [N, >=3] array, or with
+            a value that is not finite in float32.
     """
     shape, _ = npy_header(path)
     if len(shape) != 2 or shape[1] < 3:
@@ -237,9 +337,16 @@ def read_lidar(path: str) -> np.ndarray:
                              f'shape {shape}, expected [N, 4]')
     try:
         points = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as err:
+    except OSError as err:
+        raise os_error(path, err) from None
+    except ValueError as err:
         raise CarlaDataError(path, 'file', 'unreadable file', str(err))
-    return points.astype(np.float32, copy=False)
+    with np.errstate(over='ignore', invalid='ignore'):
+        points = points.astype(np.float32, copy=False)
+    if not np.isfinite(points).all():
+        raise CarlaDataError(path, 'points', 'not finite in float32',
+                             f'{int((~np.isfinite(points)).sum())} values')
+    return points
 
 
 def check_png(path: str, colour_type: int,

@@ -11,7 +11,8 @@ from mmseg.registry import DATASETS
 from ..structures import CARLA_CLASSES, CARLA_PALETTE
 from .carla_io import CarlaDataError
 from .ego_frame import to_ego_frame
-from .route_index import MEASUREMENTS, Problem, RouteIndexer, RouteRecord
+from .route_index import (MEASUREMENTS, Problem, RouteIndexer, RouteRecord,
+                          scan_folder)
 
 WARNING = 30
 _SUMMARY_PATHS = 3
@@ -48,14 +49,16 @@ class _IndexSummary:
 
 @DATASETS.register_module()
 class CarlaTransFuserDataset(BaseDataset):
-    """TransFuser-2021 / x13 CARLA expert data (x13 spec §1, eval spec §3).
+    """TransFuser-2021 / x13 CARLA expert data (docs/data.md#dataset-layout).
 
     Layout: ``data_root/<Town>_<type>/<route>/<sensor>/NNNN.<ext>``; every
     sub-folder of a ``<Town>_<type>`` folder is a route, non-folders (e.g.
     training caches) are ignored. As in x13, a route of N frames gives
     ``N - pred_len - 2`` samples: current frame ``f = 1 .. N-pred_len-2``
     and future frames ``f+1 .. f+pred_len`` (0.5 s apart); frame 0 and the
-    last frame are never inputs.
+    last frame are never inputs. Only frames with files count: a run of
+    frame numbers without any file ends the samples before it as the end
+    of the route would.
 
     Each data info (before the pipeline) holds ``paths`` (modality → file),
     ``gt_waypoints`` float32 [pred_len, 2] and ``target_point`` float32 [2]
@@ -64,13 +67,16 @@ class CarlaTransFuserDataset(BaseDataset):
     ``gt_stop_sign`` (floats), ``command`` (int), ``route``, ``town`` and
     ``frame``.
 
-    Bad data. Lenient (default): frames with a missing / unreadable / wrongly
-    sized file, a missing JSON key or a NaN position are left out while
-    indexing, with one summary log; a file found corrupt when loading makes
-    :meth:`prepare_data` return None (mmengine then fetches another sample;
-    in test mode the next one) and is logged once. Strict: the first problem
-    raises :class:`CarlaDataError` naming the file and the field. NaN
-    ``theta`` becomes 0 in both modes, as in x13.
+    Bad data (docs/data.md#bad-data). Lenient (default): frames with a
+    missing / unreadable / wrongly sized file, a symlink loop, a missing JSON
+    key, a value of the wrong type, NaN, not finite in float32 or outside
+    its physical range, and routes shorter than the horizon are left out
+    while indexing, with one summary log; a file found corrupt when loading
+    makes :meth:`prepare_data` return None (mmengine then fetches another
+    sample; in test mode the next one) and is logged once. Strict: the first
+    problem raises :class:`CarlaDataError` naming the file and the field.
+    NaN ``theta`` becomes 0 in both modes, as in x13. A dataset left with no
+    sample at all raises :class:`CarlaDataError` in both modes.
 
     Args:
         data_root: folder holding the ``<Town>_<type>`` folders.
@@ -124,17 +130,32 @@ class CarlaTransFuserDataset(BaseDataset):
         num_routes = 0
         for town in self.routes:
             town_dir = osp.join(self.data_root, town)
-            if not osp.isdir(town_dir):
-                self._problem(summary, Problem('missing folder', town_dir,
-                                               'routes'))
+            _, problem = scan_folder(town_dir, 'routes')
+            if problem is None and not osp.isdir(town_dir):
+                problem = Problem('missing folder', town_dir, 'routes')
+            if problem is not None:
+                self._problem(summary, problem)
                 continue
             indexer = RouteIndexer(town_dir, self.modalities, self.folders,
                                    self.image_size, self.cache_dir)
-            for record in indexer.load():
+            try:
+                records = indexer.load()
+            except CarlaDataError as err:  # the town folder cannot be read
+                self._problem(summary, Problem.from_error(err, True))
+                continue
+            for record in records:
                 num_routes += 1
                 data_list.extend(self._route_samples(
                     indexer, town, record, summary))
         summary.log(type(self).__name__, len(data_list), num_routes)
+        if not data_list:
+            reasons = ', '.join(f'{r}: {len(p)}'
+                                for r, p in sorted(summary.by_reason.items()))
+            raise CarlaDataError(
+                osp.join(self.data_root, ','.join(self.routes)), 'routes',
+                'no samples', f'{num_routes} routes; problems: '
+                f'{reasons or "none"}; a route needs at least '
+                f'{self.pred_len + 3} frames')
         return data_list
 
     def _problem(self, summary: _IndexSummary, problem: Problem) -> None:
@@ -147,40 +168,51 @@ class CarlaTransFuserDataset(BaseDataset):
                        summary: _IndexSummary) -> List[dict]:
         summary.stray += len(record.stray)
         summary.stray_names.extend(record.stray)
+        route_dir = osp.join(indexer.town_dir, record.name)
+        for problem in record.route_problems:
+            self._problem(summary, problem)
         if record.num_frames == 0:
-            self._problem(summary, Problem(
-                'empty route', osp.join(indexer.town_dir, record.name),
-                'frames'))
+            if not record.route_problems:
+                self._problem(summary, Problem('empty route', route_dir,
+                                               'frames'))
             return []
+        if record.num_frames < self.pred_len + 3:
+            self._problem(summary, Problem(
+                'route shorter than the horizon', route_dir, 'frames',
+                f'{record.num_frames} frames, a sample needs '
+                f'{self.pred_len + 3} (pred_len {self.pred_len} + 3)'))
         for problems in record.problems:
             for problem in problems:
                 self._problem(summary, problem)
         summary.nan_theta += sum(bool(m and m.get('theta_was_nan'))
                                  for m in record.measurements)
+        meas = dict(zip(record.frames, record.measurements))
         samples = []
-        last = record.num_frames - self.pred_len - 2
-        for frame in range(1, last + 1):
+        for frame, problems in zip(record.frames, record.problems):
+            # x13: frames 1 .. N - pred_len - 2; a gap in the frame numbers
+            # ends the samples before it the same way
+            if frame < 1 or frame + self.pred_len + 1 not in meas:
+                continue
             future = range(frame + 1, frame + self.pred_len + 1)
-            if record.problems[frame] or any(record.measurements[k] is None
-                                             for k in future):
+            if problems or any(meas.get(k) is None for k in future):
                 summary.dropped += 1
                 continue
-            samples.append(self._sample(indexer, town, record, frame))
+            samples.append(self._sample(indexer, town, record.name, meas,
+                                        frame))
         return samples
 
-    def _sample(self, indexer: RouteIndexer, town: str, record: RouteRecord,
-                frame: int) -> dict:
-        meas = record.measurements[frame]
+    def _sample(self, indexer: RouteIndexer, town: str, route: str,
+                measurements: Dict[int, dict], frame: int) -> dict:
+        meas = measurements[frame]
         ego_xy = np.array([meas['x'], meas['y']])
-        future = np.array([[record.measurements[k]['x'],
-                            record.measurements[k]['y']]
+        future = np.array([[measurements[k]['x'], measurements[k]['y']]
                            for k in range(frame + 1,
                                           frame + self.pred_len + 1)])
         command_xy = np.array([meas['x_command'], meas['y_command']])
-        paths = {m: indexer.frame_path(record.name, m, frame)
+        paths = {m: indexer.frame_path(route, m, frame)
                  for m in [*self.modalities, MEASUREMENTS]}
         return dict(
-            town=town, route=record.name, frame=frame, paths=paths,
+            town=town, route=route, frame=frame, paths=paths,
             gt_waypoints=to_ego_frame(future, ego_xy,
                                       meas['theta']).astype(np.float32),
             target_point=to_ego_frame(command_xy, ego_xy,

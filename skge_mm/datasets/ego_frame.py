@@ -1,4 +1,4 @@
-"""The x13 / TransFuser ego frame (x13 spec §1.5).
+"""The x13 / TransFuser ego frame (docs/data.md#ego-frame).
 
 Measurements give GPS-style positions (x north, y east, metres) and the
 compass ``theta`` (0 north, clockwise, radians). The ego frame is

@@ -2,11 +2,15 @@
 
 Building the index lists the sensor folders of every route, checks each
 frame's files by their headers (PNG signature / IHDR / IEND, ``.npy`` header
-and size) and reads each measurements JSON. The result is cached as JSON
+and size) and reads each measurements JSON. Only frames that have a file are
+visited (a stray ``measurements/2000000.json`` costs one frame, not two
+million); a run of frame numbers with no file in any folder is one problem
+(``'missing frames'``). The result is cached as JSON
 next to the data (or, when that folder is read-only, under a fallback cache
 folder), keyed by a fingerprint of the listings (names, sizes, mtimes) and
 of the indexing options, so it is rebuilt whenever a route folder changes.
 """
+import errno
 import hashlib
 import json
 import os
@@ -23,7 +27,7 @@ from .carla_io import (MEASUREMENT_KEYS, PNG_GREY, PNG_RGB, POSITION_KEYS,
                        CarlaDataError, check_png, npy_header,
                        read_measurements)
 
-INDEX_VERSION = 1
+INDEX_VERSION = 2
 CACHE_NAME = 'skge_mm_index.json'
 MEASUREMENTS = 'measurements'
 
@@ -83,48 +87,105 @@ class RouteRecord:
 
     Attributes:
         name: route folder name.
-        num_frames: highest frame id + 1 over the indexed folders.
-        measurements: per frame, the values of ``MEASUREMENT_KEYS`` (plus
-            ``theta_was_nan``) or None where the JSON is unusable.
-        problems: per frame, the problems found.
+        frames: sorted ids of the frames that have a file in at least one
+            indexed folder.
+        measurements: per frame of ``frames``, the values of
+            ``MEASUREMENT_KEYS`` (plus ``theta_was_nan``) or None where the
+            JSON is unusable.
+        problems: per frame of ``frames``, the problems found.
         stray: names in the sensor folders that are not frames (ignored).
+        route_problems: problems of the route as a whole: runs of frame
+            numbers without any file (``'missing frames'``), unreadable or
+            looping folders.
     """
     name: str
-    num_frames: int
+    frames: List[int] = field(default_factory=list)
     measurements: List[Optional[dict]] = field(default_factory=list)
     problems: List[List[Problem]] = field(default_factory=list)
     stray: List[str] = field(default_factory=list)
+    route_problems: List[Problem] = field(default_factory=list)
+
+    @property
+    def num_frames(self) -> int:
+        """Highest frame id + 1 (0 for a route without frames)."""
+        return self.frames[-1] + 1 if self.frames else 0
 
     def to_json(self) -> dict:
-        return dict(name=self.name, num_frames=self.num_frames,
+        return dict(name=self.name, frames=self.frames,
                     measurements=self.measurements,
                     problems=[[vars(p) for p in ps] for ps in self.problems],
-                    stray=self.stray)
+                    stray=self.stray,
+                    route_problems=[vars(p) for p in self.route_problems])
 
     @classmethod
     def from_json(cls, obj: dict) -> 'RouteRecord':
-        return cls(obj['name'], obj['num_frames'], obj['measurements'],
+        return cls(obj['name'], obj['frames'], obj['measurements'],
                    [[Problem(**p) for p in ps] for ps in obj['problems']],
-                   obj['stray'])
+                   obj['stray'],
+                   [Problem(**p) for p in obj['route_problems']])
+
+
+def scan_folder(path: str,
+                field: str = 'folder') -> Tuple[list, Optional[Problem]]:
+    """``os.scandir`` entries of ``path``, or the problem that stopped it.
+
+    A folder that does not exist gives ``([], None)``; a symlink loop, a
+    file where a folder is expected or a folder that cannot be read give
+    ``([], Problem)`` (reasons ``'symlink loop'``, ``'not a folder'``,
+    ``'unreadable folder'``) instead of a raw ``OSError``.
+    """
+    try:
+        with os.scandir(path) as entries:
+            return list(entries), None
+    except FileNotFoundError:
+        return [], None
+    except NotADirectoryError:
+        return [], Problem('not a folder', path, field, position=True)
+    except OSError as err:
+        reason = 'symlink loop' if err.errno == errno.ELOOP else \
+            'unreadable folder'
+        return [], Problem(reason, path, field, str(err), position=True)
+
+
+def _is_dir(entry: os.DirEntry) -> bool:
+    """``entry.is_dir()``; True for a symlink loop (reported when read)."""
+    try:
+        return entry.is_dir()
+    except OSError:
+        return True
 
 
 def list_routes(town_dir: str) -> List[str]:
-    """Sorted route folder names of a town folder (non-folders ignored)."""
-    return sorted(e.name for e in os.scandir(town_dir)
-                  if e.is_dir() and not e.name.startswith('.'))
+    """Sorted route folder names of a town folder (non-folders ignored).
+
+    Raises:
+        CarlaDataError: the town folder cannot be read.
+    """
+    entries, problem = scan_folder(town_dir, 'routes')
+    if problem is not None:
+        raise problem.to_error()
+    return sorted(e.name for e in entries
+                  if not e.name.startswith('.') and _is_dir(e))
+
+
+def _stat(entry: os.DirEntry) -> Optional[list]:
+    """``[name, size, mtime_ns]`` of a file entry, None for a non-file."""
+    try:
+        if not entry.is_file():
+            return None
+        st = entry.stat()
+    except OSError:  # symlink loop, vanished file: listed without a stat
+        return [entry.name, -1, -1]
+    return [entry.name, st.st_size, st.st_mtime_ns]
 
 
 def _listing(route_dir: str, folders: Sequence[str]) -> Dict[str, list]:
     """``folder → sorted [name, size, mtime_ns]`` of a route's folders."""
     out = {}
     for folder in folders:
-        path = osp.join(route_dir, folder)
-        if not osp.isdir(path):
-            out[folder] = []
-            continue
-        out[folder] = sorted([e.name, st.st_size, st.st_mtime_ns]
-                             for e in os.scandir(path) if e.is_file()
-                             for st in (e.stat(),))
+        entries, _ = scan_folder(osp.join(route_dir, folder))
+        out[folder] = sorted(row for row in map(_stat, entries)
+                             if row is not None)
     return out
 
 
@@ -216,37 +277,56 @@ class RouteIndexer:
         return records
 
     def _build(self, routes: Sequence[str]) -> List[RouteRecord]:
-        frame_ids = {r: self._frame_ids(r) for r in routes}
-        total = sum(len(ids) for ids, _ in frame_ids.values())
+        records = [self._scan_route(r) for r in routes]
+        total = sum(len(r.frames) for r in records)
         bar = tqdm(total=total, desc=f'indexing {osp.basename(self.town_dir)}',
                    unit='frame', disable=total < 200)
-        records = []
-        for route in routes:
-            ids, stray = frame_ids[route]
-            num = max(ids) + 1 if ids else 0
-            record = RouteRecord(route, num, stray=stray)
-            for frame in range(num):
-                meas, problems = self._check_frame(route, frame)
+        for record in records:
+            for frame in record.frames:
+                meas, problems = self._check_frame(record.name, frame)
                 record.measurements.append(meas)
                 record.problems.append(problems)
                 bar.update(1)
-            records.append(record)
         bar.close()
         return records
 
-    def _frame_ids(self, route: str) -> Tuple[set, List[str]]:
+    def _scan_route(self, route: str) -> RouteRecord:
+        """The frames a route has files for, its stray names and gaps."""
+        record = RouteRecord(route)
+        route_dir = osp.join(self.town_dir, route)
+        _, problem = scan_folder(route_dir)
+        if problem is not None:
+            record.route_problems.append(problem)
+            return record
         ids, stray = set(), []
         for folder in self.folders.values():
-            path = osp.join(self.town_dir, route, folder)
-            if not osp.isdir(path):
-                continue
-            for entry in os.scandir(path):
+            entries, problem = scan_folder(osp.join(route_dir, folder))
+            if problem is not None:
+                record.route_problems.append(problem)
+            for entry in entries:
                 match = _FRAME_RE.match(entry.name)
-                if match and entry.is_file():
+                if match and _stat(entry) is not None:
                     ids.add(int(match.group(1)))
                 else:
                     stray.append(osp.join(route, folder, entry.name))
-        return ids, sorted(stray)
+        record.frames = sorted(ids)
+        record.stray = sorted(stray)
+        record.route_problems.extend(self._gaps(route, record.frames))
+        return record
+
+    def _gaps(self, route: str, frames: Sequence[int]) -> List[Problem]:
+        """One ``'missing frames'`` problem per run of absent frame ids."""
+        problems, expected = [], 0
+        for frame in frames:
+            if frame > expected:
+                first, last = expected, frame - 1
+                problems.append(Problem(
+                    'missing frames', self.frame_path(route, MEASUREMENTS,
+                                                      first), 'frames',
+                    f'{first:04d}..{last:04d}: {last - first + 1} frames '
+                    'with no file in any folder', position=True))
+            expected = frame + 1
+        return problems
 
     def frame_path(self, route: str, modality: str, frame: int) -> str:
         """Absolute path of one frame file."""

@@ -10,6 +10,36 @@ from .synthetic import make_synthetic_dataset
 
 #: small enough to generate in a few seconds on one core
 DEFAULT_SYNTHETIC = dict(num_routes=2, frames_per_route=40, seed=0)
+#: the options ``synthetic`` may hold
+SYNTHETIC_OPTIONS = ('num_routes', 'frames_per_route', 'seed', 'lidar')
+
+
+def check_synthetic_options(options: dict, min_frames: int = 1) -> dict:
+    """``DEFAULT_SYNTHETIC`` updated by ``options``, every value checked.
+
+    ``num_routes`` and ``seed`` are integers >= 1 and >= 0,
+    ``frames_per_route`` an integer >= ``min_frames`` (the frames one sample
+    needs), ``lidar`` a boolean; booleans are not integers here.
+
+    Raises:
+        ValueError: an unknown option or a bad value, naming it.
+    """
+    unknown = sorted(set(options) - set(SYNTHETIC_OPTIONS))
+    if unknown:
+        raise ValueError(f'synthetic: unknown option(s) {unknown}; known: '
+                         f'{list(SYNTHETIC_OPTIONS)}')
+    merged = dict(DEFAULT_SYNTHETIC, **options)
+    lowest = dict(num_routes=1, frames_per_route=min_frames, seed=0)
+    for key, low in lowest.items():
+        value = merged[key]
+        if isinstance(value, bool) or not isinstance(value, int) or \
+                value < low:
+            raise ValueError(f'synthetic: field {key!r}: expected an '
+                             f'integer >= {low}, got {value!r}')
+    if not isinstance(merged.get('lidar', True), bool):
+        raise ValueError("synthetic: field 'lidar': expected a boolean, got "
+                         f"{merged['lidar']!r}")
+    return merged
 
 
 def ensure_synthetic_data(data_root: str, routes: Sequence[str],
@@ -39,13 +69,16 @@ class SyntheticCarlaDataset(CarlaTransFuserDataset):
         routes: town folder names, e.g. ``['Synth01_tiny']``.
         synthetic: ``num_routes`` (per town), ``frames_per_route``,
             ``seed`` (default 2 routes × 40 frames, seed 0), ``lidar``
-            (write LiDAR files, default True).
+            (write LiDAR files, default True); checked by
+            :func:`check_synthetic_options` (a route needs ``pred_len + 3``
+            frames for one sample).
         **kwargs: as :class:`CarlaTransFuserDataset`.
     """
 
     def __init__(self, data_root: str, routes: Sequence[str],
                  synthetic: Optional[dict] = None, **kwargs) -> None:
-        options = dict(DEFAULT_SYNTHETIC, **(synthetic or {}))
+        options = check_synthetic_options(
+            dict(synthetic or {}), kwargs.get('pred_len', 3) + 3)
         routes = [routes] if isinstance(routes, str) else list(routes)
         ensure_synthetic_data(data_root, routes, **options)
         super().__init__(data_root=data_root, routes=routes, **kwargs)

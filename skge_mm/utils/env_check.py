@@ -1,11 +1,11 @@
-"""Checks of the installed OpenMMLab stack with messages that say what to do."""
+"""Checks of the installed OpenMMLab stack, with messages saying what to do."""
 from importlib import metadata
 
 MMCV_MIN, MMCV_MAX = '2.0.0rc4', '2.2.0'  # mmseg 1.2.2 asserts this window
 
 
 def check_mmcv_version() -> None:
-    """Fail early, with the fix, when mmcv is absent or outside mmseg's range."""
+    """Fail early, with the fix, if mmcv is absent or outside mmseg's range."""
     from mmengine.utils import digit_version
     try:
         import mmcv
@@ -13,7 +13,8 @@ def check_mmcv_version() -> None:
         raise ImportError(
             'skge_mm needs mmcv 2.0.0rc4..2.1.x. Install the pure-Python '
             '`pip install "mmcv-lite>=2.0.0rc4,<2.2.0"` (or the extra '
-            '`pip install -e ".[lite]"`), or build full mmcv 2.1.0 (README).'
+            '`pip install -e ".[lite]"`), or build full mmcv 2.1.0 '
+            '(docs/get_started.md#full-mmcv).'
         ) from exc
     version = mmcv.__version__
     if not (digit_version(MMCV_MIN) <= digit_version(version) <

@@ -19,7 +19,7 @@ STANDIN_NAME = 'mmcv._ext'
 
 _HOW_TO_GET_FULL_MMCV = (
     'This environment runs mmcv-lite, which has no compiled ops. To use '
-    'them, build full mmcv 2.1.0 (see README, "Using a full mmcv"), e.g. '
+    'them, build full mmcv 2.1.0 (docs/get_started.md#full-mmcv), e.g. '
     '`MMCV_WITH_OPS=1 FORCE_CUDA=0 pip wheel --no-build-isolation --no-deps '
     'mmcv==2.1.0` with setup.py patched to -std=c++20, then `pip install` '
     'the wheel in place of mmcv-lite.')

@@ -26,7 +26,6 @@ _DEFAULT_SKIP = re.compile(
     r'(^|/)(iou_.+|val_loss_.+|.*_std|time|data_time)$')
 
 
-
 class Curve(NamedTuple):
     """One scalar over training: x (iterations), y, and its source."""
 

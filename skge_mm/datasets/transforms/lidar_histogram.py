@@ -1,4 +1,7 @@
-"""TransFuser-2021's LiDAR bird's-eye-view histogram (eval spec §3.6)."""
+"""TransFuser-2021's LiDAR bird's-eye-view histogram.
+
+See docs/data.md#file-formats.
+"""
 import numpy as np
 from mmcv.transforms import BaseTransform
 from mmseg.registry import TRANSFORMS

@@ -1,12 +1,13 @@
 """Loading transforms: one CARLA sensor file each, into a numpy array."""
+from functools import partial
 from typing import Callable, Optional
 
 import numpy as np
 from mmcv.transforms import BaseTransform
 from mmseg.registry import TRANSFORMS
 
-from ..carla_io import (CarlaDataError, read_depth, read_lidar, read_rgb,
-                        read_seg)
+from ..carla_io import (CarlaDataError, decode_depth, read_depth, read_lidar,
+                        read_rgb, read_seg)
 
 
 class _LoadCarlaFile(BaseTransform):
@@ -69,11 +70,20 @@ class LoadCarlaDepth(_LoadCarlaFile):
 
     Args:
         key: output key (default ``'depth'``).
+        rounding: ``'float32'`` (default) or ``'x13'``, x13's float rounding
+            bit for bit (``skge_mm.datasets.carla_io.decode_depth``).
     """
 
     modality, default_key = 'depth', 'depth'
 
     reader = staticmethod(read_depth)
+
+    def __init__(self, key: Optional[str] = None,
+                 rounding: str = 'float32') -> None:
+        super().__init__(key)
+        decode_depth(np.zeros((1, 3), np.uint8), rounding)  # checks it
+        self.rounding = rounding
+        self.reader = partial(read_depth, rounding=rounding)
 
 
 @TRANSFORMS.register_module()

@@ -1,10 +1,10 @@
 """Global aggregation of per-route scores and infractions per km.
 
-Global DS / RC / IP follow LB-2020 (``carla_eval_spec.md`` §1.6): the sum over
-the records divided by the *planned* route count N, so a missing route counts
-as 0 in all three (IP included). DS is the mean of the per-route products, not
-mean(RC)·mean(IP). Sums run in record order, as the leaderboard's do, so the
-stored values are reproduced to the last bit.
+Global DS / RC / IP follow LB-2020 (docs/evaluation.md#leaderboard-scoring):
+the sum over the records divided by the *planned* route count N, so a missing
+route counts as 0 in all three (IP included). DS is the mean of the per-route
+products, not mean(RC)·mean(IP). Sums run in record order, as the
+leaderboard's do, so the stored values are reproduced to the last bit.
 
 Infractions per km, with RC_i in percent and L_i = ``meta.route_length`` in
 metres, n_ik the number of messages of key k in route i:

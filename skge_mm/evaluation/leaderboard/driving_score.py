@@ -14,8 +14,8 @@ from .aggregate import (PER_KM_MODES, global_means, infraction_keys,
 from .penalties import InfractionPenalties, route_penalty
 from .results_file import (INFRACTION_KEYS_1_0, INFRACTION_KEYS_2_X_ONLY,
                            LAYOUT_2_X, LeaderboardFormatError,
-                           LeaderboardResults, StoredGlobal,
-                           load_results, parse_results)
+                           LeaderboardResults, StoredGlobal, load_results,
+                           parse_results)
 
 ResultsLike = Union[str, Path, Mapping[str, Any], LeaderboardResults]
 

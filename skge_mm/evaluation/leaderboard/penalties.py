@@ -1,16 +1,23 @@
 """Per-route infraction penalty (IP) recomputed from the infraction lists.
 
-IP is a product with one factor per occurrence (``carla_eval_spec.md`` §1.4,
-§1.7): fixed factors for collisions, red lights, stop signs (and, in 2.x,
-scenario timeouts and failures to yield), ``1 - p/100`` for the route's
-off-lane share p (percent of the completed route, parsed from the message)
-and, in 2.x, ``1 - (1 - base)·(1 - q/100)`` per minimum-speed event, q being
-the ego's speed in percent of the surrounding traffic's. Route deviations,
-timeouts and blocks end a route and carry no factor.
+IP is a product with one factor per occurrence
+(docs/evaluation.md#leaderboard-scoring): fixed factors for collisions, red
+lights, stop signs (and, in 2.x, scenario timeouts and failures to yield),
+``1 - p/100`` for the route's off-lane share p (percent of the completed
+route, parsed from the message) and, in 2.x, ``1 - (1 - base)·(1 - q/100)``
+per minimum-speed event, q being the ego's speed in percent of the
+surrounding traffic's. Route deviations, timeouts and blocks end a route and
+carry no factor.
 
 The off-lane message rounds p to 2 decimals, so a recomputed IP can differ
 from the stored one by a few 1e-5 (route 42 of the TransFuser sample).
+
+Every parsed number must be finite; the off-lane share and the minimum-speed
+percentage must lie in 0..100 and the off-lane distance be >= 0, else a
+:class:`LeaderboardFormatError` names the message (an off-lane share of
+-500 % would otherwise give IP 6).
 """
+import math
 import re
 from dataclasses import dataclass, fields
 from typing import Dict, Mapping, Optional
@@ -86,12 +93,22 @@ class InfractionPenalties:
 
 
 def _parse(pattern: re.Pattern, message: str, source: str, field: str,
-           what: str) -> float:
+           what: str, low: float = -math.inf,
+           high: float = math.inf) -> float:
     match = pattern.search(message)
     if match is None:
         raise LeaderboardFormatError(source, field,
                                      f'no {what} in message {message!r}')
-    return float(match.group(1) if match.groups() else match.group(0))
+    value = float(match.group(1) if match.groups() else match.group(0))
+    if not math.isfinite(value):
+        raise LeaderboardFormatError(
+            source, field, f'the {what} in message {message[:80]!r} does '
+            'not fit a float')
+    if not low <= value <= high:
+        raise LeaderboardFormatError(
+            source, field, f'{what} {value:g} is outside [{low:g}, '
+            f'{high:g}] in message {message[:80]!r}')
+    return value
 
 
 def off_lane_percent(message: str, source: str = '<dict>',
@@ -101,19 +118,20 @@ def off_lane_percent(message: str, source: str = '<dict>',
     Raises:
         LeaderboardFormatError: the message holds no ``<number>%``.
     """
-    return _parse(_PERCENT, message, source, field, 'percentage')
+    return _parse(_PERCENT, message, source, field, 'percentage', 0.0, 100.0)
 
 
 def off_lane_metres(message: str, source: str = '<dict>',
                     field: str = 'outside_route_lanes') -> float:
     """Off-lane distance in metres: the message's first number (as TF-2022)."""
-    return _parse(_FIRST_NUMBER, message, source, field, 'distance')
+    return _parse(_FIRST_NUMBER, message, source, field, 'distance', 0.0)
 
 
 def min_speed_percent(message: str, source: str = '<dict>',
                       field: str = 'min_speed_infractions') -> float:
     """Ego speed in percent of the surrounding traffic's (first number)."""
-    return _parse(_FIRST_NUMBER, message, source, field, 'percentage')
+    return _parse(_FIRST_NUMBER, message, source, field, 'percentage', 0.0,
+                  100.0)
 
 
 def route_penalty(record: RouteRecord, penalties: InfractionPenalties,
@@ -142,6 +160,6 @@ def route_penalty(record: RouteRecord, penalties: InfractionPenalties,
                                                        ())):
         speed = min_speed_percent(message, source,
                                   f'{field}.min_speed_infractions[{i}]')
-        penalty *= 1.0 - (1.0 - penalties.min_speed_base) * (1.0 - speed /
-                                                            100.0)
+        factor = (1.0 - penalties.min_speed_base) * (1.0 - speed / 100.0)
+        penalty *= 1.0 - factor
     return max(penalty, 0.0)

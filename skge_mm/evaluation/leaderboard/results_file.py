@@ -1,14 +1,20 @@
 """Read and validate CARLA leaderboard result files (1.0 and 2.x layouts).
 
 A result file is the JSON the leaderboard's statistics manager rewrites after
-every route (``carla_eval_spec.md`` §2): ``_checkpoint.records`` holds one
-record per finished route, ``_checkpoint.progress`` is ``[done, planned]`` and
-``_checkpoint.global_record`` the leaderboard's own aggregate (``scores`` in
-1.0, ``scores_mean`` in 2.x; ``{}`` until the run ends). Every problem raises
-:class:`LeaderboardFormatError` naming the file and the JSON field path.
+every route (docs/evaluation.md#results-files): ``_checkpoint.records`` holds
+one record per finished route, ``_checkpoint.progress`` is ``[done, planned]``
+and ``_checkpoint.global_record`` the leaderboard's own aggregate (``scores``
+in 1.0, ``scores_mean`` in 2.x; ``{}`` until the run ends). Every problem
+raises :class:`LeaderboardFormatError` naming the file and the JSON field path,
+including numbers that do not fit a float (or, for counts, exceed 2**53),
+nesting deeper than :data:`MAX_NESTING` levels and two records of one route
+(the same ``index``, i.e. route × repetitions + repetition): a strict error,
+as a duplicated record would count the route twice in every global value
+(docs/evaluation.md#results-files).
 """
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple, Union
@@ -25,6 +31,10 @@ INFRACTION_KEYS_2_X_ONLY = ('min_speed_infractions',
 LAYOUT_1_0 = '1.0'
 LAYOUT_2_X = '2.x'
 SCORE_KEYS = ('score_route', 'score_penalty', 'score_composed')
+#: deepest JSON nesting accepted (a result file needs 6 levels)
+MAX_NESTING = 64
+#: largest count accepted: integers above it lose precision as floats
+MAX_COUNT = 2**53
 
 
 class LeaderboardFormatError(ValueError):
@@ -141,21 +151,31 @@ class _Reader:
                high: float = math.inf) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(field, f'expected a number, got {_kind(value)}')
-        if not math.isfinite(value) or not low <= value <= high:
+        try:
+            number = float(value)
+        except OverflowError:
+            raise self.fail(field, f'{_kind(value)} does not fit a float'
+                            ) from None
+        if not math.isfinite(number) or not low <= number <= high:
             raise self.fail(field, f'{value!r} is outside [{low}, {high}]')
-        return float(value)
+        return number
 
     def integer(self, value: Any, field: str, low: int = 0) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.fail(field, f'expected an integer, got {_kind(value)}')
         if value < low:
             raise self.fail(field, f'{value} is below {low}')
+        if value > MAX_COUNT:
+            raise self.fail(field, f'{_kind(value)} is above 2**53')
         return value
 
 
 def _kind(value: Any) -> str:
     """Short description of a JSON value for error messages."""
-    text = repr(value)
+    try:
+        text = repr(value)
+    except ValueError:  # an int too long to print
+        text = f'<{value.bit_length()}-bit integer>'
     if len(text) > 40:
         text = text[:40] + '...'
     return f'{type(value).__name__} {text}'
@@ -292,6 +312,44 @@ def _read_num_routes(reader: _Reader, checkpoint: Mapping, num_records: int,
     return planned
 
 
+def _check_nesting(reader: _Reader, data: Any) -> None:
+    """No container deeper than :data:`MAX_NESTING` (iterative walk)."""
+    stack = [(data, 1)]
+    while stack:
+        value, depth = stack.pop()
+        if isinstance(value, (Mapping, list, tuple)):
+            if depth > MAX_NESTING:
+                raise reader.fail('<file>', f'nested deeper than '
+                                  f'{MAX_NESTING} levels')
+            items = value.values() if isinstance(value, Mapping) else value
+            stack.extend((item, depth + 1) for item in items)
+
+
+def _text_nesting(text: str) -> int:
+    """Deepest ``[`` / ``{`` nesting of JSON text (strings skipped)."""
+    depth = deepest = 0
+    for bracket in re.findall(r'[\[\]{}]',
+                              re.sub(r'"(?:[^"\\]|\\.)*"', '', text)):
+        depth += 1 if bracket in '[{' else -1
+        deepest = max(deepest, depth)
+    return deepest
+
+
+def _check_unique_routes(reader: _Reader,
+                         records: Tuple[RouteRecord, ...]) -> None:
+    """Each route (``index`` = route × repetitions + repetition) once."""
+    first: Dict[int, RouteRecord] = {}
+    for record in records:
+        if record.index in first:
+            other = first[record.index]
+            raise reader.fail(
+                f'{record.field}.index',
+                f'route {record.route_id} (index {record.index}) is '
+                f'recorded twice, also in {other.field}; a duplicated '
+                'record would count it twice: keep one')
+        first[record.index] = record
+
+
 def parse_results(data: Any, source: str = '<dict>',
                   num_routes: Optional[int] = None,
                   require_scores: bool = True) -> LeaderboardResults:
@@ -312,6 +370,7 @@ def parse_results(data: Any, source: str = '<dict>',
         LeaderboardFormatError: names ``source`` and the offending field.
     """
     reader = _Reader(source)
+    _check_nesting(reader, data)
     top = reader.mapping(data, '<top level>')
     checkpoint = reader.mapping(reader.child(top, '_checkpoint', ''),
                                 '_checkpoint')
@@ -322,6 +381,7 @@ def parse_results(data: Any, source: str = '<dict>',
     records = tuple(
         _read_record(reader, raw, i, require_scores)
         for i, raw in enumerate(raw_records))
+    _check_unique_routes(reader, records)
     entry_status = top.get('entry_status')
     eligible = top.get('eligible')
     return LeaderboardResults(
@@ -354,10 +414,16 @@ def load_results(path: Union[str, Path], num_routes: Optional[int] = None,
     except (OSError, UnicodeDecodeError) as err:
         raise LeaderboardFormatError(source, '<file>',
                                      f'cannot read: {err}') from err
+    if _text_nesting(text) > MAX_NESTING:
+        raise LeaderboardFormatError(
+            source, '<file>', f'nested deeper than {MAX_NESTING} levels')
     try:
         data = json.loads(text)
     except json.JSONDecodeError as err:
         raise LeaderboardFormatError(
             source, '<file>', f'not valid JSON: {err.msg} at line '
             f'{err.lineno} column {err.colno}') from err
+    except (ValueError, RecursionError) as err:  # e.g. a 5000-digit number
+        raise LeaderboardFormatError(
+            source, '<file>', f'not valid JSON: {err}') from err
     return parse_results(data, source, num_routes, require_scores)
