@@ -5,17 +5,24 @@ import ``skge_mm.deploy`` explicitly.
 """
 from .driver_tensor_module import (BINARY_OUTPUTS, INPUT_NAMES, OUTPUT_NAMES,
                                    DriverTensorModule)
-from .export_driver import NO_CHECKPOINT, export_driver
+from .driving_frames import (DEFAULT_FRAMES, PARITY_SPLITS, DrivingFrames,
+                             driving_frames, frame_indices)
+from .errors import ExportInputError
+from .export_driver import NO_CHECKPOINT, build_export_driver, export_driver
 from .onnx_export import (DEFAULT_OPSET, EXPORTERS, ExportFailedError,
-                          export_onnx, resolve_exporter, written_opset)
-from .onnx_parity import (AFTER_SDC, ON_ONNX_SDC, SEG_ARGMAX, ParityReport,
-                          check_parity, format_parity, heads_on_sdc,
-                          run_onnxruntime)
+                          export_onnx, partial_path, resolve_exporter,
+                          written_opset)
+from .onnx_parity import (AFTER_SDC, ON_ONNX_SDC, SEG_ARGMAX, ExportReport,
+                          ParityReport, check_parity, format_parity,
+                          heads_on_sdc, onnx_session, run_onnxruntime)
 
 __all__ = [
     'BINARY_OUTPUTS', 'INPUT_NAMES', 'OUTPUT_NAMES', 'DriverTensorModule',
-    'NO_CHECKPOINT', 'export_driver', 'DEFAULT_OPSET', 'EXPORTERS',
-    'ExportFailedError', 'export_onnx', 'resolve_exporter', 'written_opset',
-    'AFTER_SDC', 'ON_ONNX_SDC', 'SEG_ARGMAX', 'ParityReport', 'check_parity',
-    'format_parity', 'heads_on_sdc', 'run_onnxruntime'
+    'DEFAULT_FRAMES', 'PARITY_SPLITS', 'DrivingFrames', 'driving_frames',
+    'frame_indices', 'ExportInputError', 'NO_CHECKPOINT',
+    'build_export_driver', 'export_driver', 'DEFAULT_OPSET', 'EXPORTERS',
+    'ExportFailedError', 'export_onnx', 'partial_path', 'resolve_exporter',
+    'written_opset', 'AFTER_SDC', 'ON_ONNX_SDC', 'SEG_ARGMAX', 'ExportReport',
+    'ParityReport', 'check_parity', 'format_parity', 'heads_on_sdc',
+    'onnx_session', 'run_onnxruntime'
 ]

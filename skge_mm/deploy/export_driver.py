@@ -1,17 +1,71 @@
 """Config + checkpoint → ONNX file → parity report (tools/export_onnx.py)."""
-from typing import Optional, Tuple
+from typing import Optional
 
 import torch
 from mmengine.logging import print_log
+from mmengine.registry import init_default_scope
+from mmseg.registry import MODELS
 
-from skge_mm.agents.model_loading import build_driving_model
 from skge_mm.testing.driving_inputs import synthetic_driving_inputs
+from skge_mm.utils import cli
+from skge_mm.utils.checkpoint_loading import (CheckpointLoadError,
+                                              load_checkpoint_strict)
 from .driver_tensor_module import DriverTensorModule
+from .driving_frames import DEFAULT_FRAMES, driving_frames
+from .errors import ExportInputError
 from .onnx_export import DEFAULT_OPSET, export_onnx
-from .onnx_parity import ParityReport, check_parity
+from .onnx_parity import ExportReport, check_parity, onnx_session
 
 #: the CHECKPOINT value that keeps the random initial weights
 NO_CHECKPOINT = 'none'
+
+
+def build_export_driver(config: str, checkpoint: Optional[str],
+                        seed: int = 0,
+                        cfg_options: Optional[dict] = None) -> tuple:
+    """The config and its driver, weights loaded strictly, eval, on CPU.
+
+    Args:
+        config: mmengine config file whose ``model`` is an ``SKGEDriver``.
+        checkpoint: weights file, or None for the random initial weights
+            (``torch.manual_seed(seed)`` first).
+        seed: seed of the random weights.
+        cfg_options: ``--cfg-options`` merged into the config.
+
+    Returns:
+        ``(cfg, driver)``.
+
+    Raises:
+        CLIError: one line naming the config file or field: no such or an
+            unreadable config, no ``model``, a model that cannot be built
+            or has no tensor mode (:class:`ExportInputError`).
+        CheckpointLoadError: a missing, unsafe or mismatched checkpoint
+            (``skge_mm.utils.checkpoint_loading.load_checkpoint_strict``:
+            the first few missing, unexpected and wrongly shaped keys).
+    """
+    cfg = cli.load_config(config, cfg_options)
+    if 'model' not in cfg:
+        raise ExportInputError(f'{config}: model', 'not in the config')
+    init_default_scope(cfg.get('default_scope', 'mmseg'))
+    if checkpoint is None:
+        torch.manual_seed(seed)
+        print_log(f'export_driver: random weights (seed {seed})', 'current')
+    with cli.building(config):
+        driver = MODELS.build(cfg.model)
+    if not hasattr(driver, 'forward_tensors'):
+        raise ExportInputError(
+            f'{config}: model', f'{type(driver).__name__} has no '
+            'forward_tensors (an SKGEDriver is exported)')
+    if checkpoint is not None:
+        try:
+            load_checkpoint_strict(driver, checkpoint, owner=config)
+        except (CheckpointLoadError, cli.CLIError):
+            raise
+        except Exception as err:  # a file torch's unpickler chokes on
+            raise ExportInputError(
+                checkpoint, f'not a readable checkpoint ({type(err).__name__}'
+                f': {cli.one_line(err)[:200]})') from None
+    return cfg, driver.cpu().eval()
 
 
 def export_driver(config: str,
@@ -21,35 +75,70 @@ def export_driver(config: str,
                   atol: float = 1e-4,
                   exporter: str = 'auto',
                   batch_size: int = 1,
-                  image_size: Tuple[int, int] = (256, 256),
-                  seed: int = 0) -> ParityReport:
+                  seed: int = 0,
+                  split: str = 'val',
+                  num_frames: int = DEFAULT_FRAMES,
+                  cfg_options: Optional[dict] = None) -> ExportReport:
     """Export a config's driver (SDC included) to ONNX and check parity.
+
+    Parity is judged on ``num_frames`` frames of the config's ``split``
+    (:func:`~skge_mm.deploy.driving_frames.driving_frames`); uniform-noise
+    inputs of the same shape (``skge_mm.testing.driving_inputs``, seeded)
+    are run too and reported, not judged. The file is written under a
+    temporary name beside ``out`` and renamed to ``out`` once the parity
+    check has run (passed or not), so an error leaves no file behind (and
+    an older ``out`` untouched).
 
     Args:
         config: mmengine config whose ``model`` is an ``SKGEDriver``.
         checkpoint: weights file, or None / ``'none'`` for the random
             initial weights (``torch.manual_seed(seed)`` first, so the same
-            seed exports the same model).
+            seed exports the same model); loaded strictly.
         out: ``.onnx`` file to write.
         opset: ONNX opset version.
-        atol: tolerance for the continuous outputs (float32).
+        atol: tolerance for the continuous outputs on the driving frames
+            (the outputs' units).
         exporter: ``'auto'``, ``'dynamo'`` or ``'torchscript'`` (see
             :func:`~skge_mm.deploy.onnx_export.export_onnx`).
         batch_size: static batch of the graph.
-        image_size: camera crop ``(H, W)``, pixels.
-        seed: seed of the random weights and of the synthetic inputs
-            (``skge_mm.testing.driving_inputs``).
+        seed: seed of the random weights and of the noise inputs.
+        split: ``'val'`` or ``'test'``: the split the frames come from.
+        num_frames: driving frames judged (rounded up to whole batches).
+        cfg_options: ``--cfg-options`` merged into the config (e.g. the
+            real data's ``val_dataloader.dataset.data_root``).
 
     Returns:
-        The :class:`~skge_mm.deploy.onnx_parity.ParityReport` of ONNX
-        Runtime against PyTorch on the example inputs.
+        The :class:`~skge_mm.deploy.onnx_parity.ExportReport`.
+
+    Raises:
+        CLIError: a missing / wrong file or config field, one line naming
+            it (:class:`ExportInputError`, see :func:`build_export_driver`
+            and :func:`~skge_mm.deploy.driving_frames.driving_frames`).
+        CheckpointLoadError: the checkpoint cannot be loaded or does not
+            fit the model.
+        ExportFailedError: torch's exporter rejected the model.
     """
-    if checkpoint is None or checkpoint.lower() == NO_CHECKPOINT:
+    if checkpoint is not None and checkpoint.lower() == NO_CHECKPOINT:
         checkpoint = None
-        torch.manual_seed(seed)
-        print_log(f'export_driver: random weights (seed {seed})', 'current')
-    driver = build_driving_model(config, checkpoint, device='cpu')
+    cfg, driver = build_export_driver(config, checkpoint, seed, cfg_options)
     module = DriverTensorModule(driver).eval()
-    inputs = synthetic_driving_inputs(driver, batch_size, image_size, seed)
-    export_onnx(module, inputs, out, opset, exporter)
-    return check_parity(module, out, inputs, atol)
+    frames = driving_frames(cfg, driver, module.input_names, split,
+                            num_frames, batch_size, config)
+    noise = synthetic_driving_inputs(driver, batch_size, frames.image_size,
+                                     seed, device='cpu')
+    reports = []
+
+    def parity(path: str) -> None:
+        session = onnx_session(path)
+        reports.append(check_parity(
+            module, session, frames.batches, atol,
+            description=f'{len(frames.names)} driving frames of the '
+            f'{frames.source}'))
+        reports.append(check_parity(
+            module, session, noise, atol, judged=False,
+            description=f'uniform-noise RGB (seed {seed}, batch '
+            f'{batch_size})'))
+
+    export_onnx(module, frames.batches[0], out, opset, exporter,
+                verify=parity)
+    return ExportReport(out, *reports, frames=frames.names)

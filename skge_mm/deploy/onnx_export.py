@@ -2,9 +2,10 @@
 import importlib.util
 import os
 import os.path as osp
+import uuid
 import warnings
 from logging import WARNING
-from typing import Dict
+from typing import Callable, Dict, Optional
 
 import onnx
 import torch
@@ -40,11 +41,20 @@ def resolve_exporter(exporter: str) -> str:
     return exporter
 
 
+def partial_path(path: str) -> str:
+    """A unique hidden name beside ``path`` to write it under until done:
+    ``<folder>/.<name>.<pid>-<random>.partial.onnx``."""
+    folder, name = osp.split(osp.abspath(path))
+    return osp.join(folder, f'.{name}.{os.getpid()}-{uuid.uuid4().hex[:8]}'
+                    '.partial.onnx')
+
+
 def export_onnx(module: DriverTensorModule,
                 inputs: Dict[str, Tensor],
                 path: str,
                 opset: int = DEFAULT_OPSET,
-                exporter: str = 'auto') -> str:
+                exporter: str = 'auto',
+                verify: Optional[Callable[[str], None]] = None) -> str:
     """Export ``module`` in eval mode, with static shapes, to ``path``.
 
     The graph is traced at the shapes of ``inputs`` (batch included): the
@@ -63,9 +73,14 @@ def export_onnx(module: DriverTensorModule,
             ``'torchscript'`` (torch's legacy tracing exporter, needs only
             ``onnx``; it records shapes as graph values) or ``'auto'``
             (dynamo where onnxscript is installed).
+        verify: called with the finished file's temporary path before it
+            is renamed to ``path`` (e.g. a parity check); an exception from
+            it, like any failure, leaves no file at all.
 
     Returns:
-        ``path``, after ``onnx.checker`` accepted the file.
+        ``path``, after ``onnx.checker`` accepted the file. The file is
+        written under a temporary name beside ``path`` and renamed only
+        then, so a failure leaves no partial file.
     """
     exporter = resolve_exporter(exporter)
     names = module.input_names
@@ -82,6 +97,31 @@ def export_onnx(module: DriverTensorModule,
         options.update(dynamo=True, external_data=False)
     else:
         options.update(dynamo=False, do_constant_folding=True)
+    # written next to ``path`` and renamed at the end, so a failed export
+    # leaves no partial file (and an older file at ``path`` untouched)
+    partial = partial_path(path)
+    try:
+        _export(module, args, partial, exporter, options)
+        onnx.checker.check_model(partial)
+        written = written_opset(partial)
+        if verify is not None:
+            verify(partial)
+        os.replace(partial, path)
+    finally:
+        if osp.exists(partial):
+            os.remove(partial)
+    if written != opset:
+        print_log(f'export_onnx: asked for opset {opset}, the {exporter} '
+                  f'exporter wrote {written}', 'current', level=WARNING)
+    print_log(f'export_onnx: wrote {path} ({exporter} exporter, opset '
+              f'{written}, {osp.getsize(path) / 2**20:.1f} MiB)', 'current')
+    return path
+
+
+def _export(module: DriverTensorModule, args: tuple, path: str,
+            exporter: str, options: dict) -> None:
+    """``torch.onnx.export``; its failure as one :class:`ExportFailedError`.
+    """
     with torch.no_grad(), warnings.catch_warnings():
         # static shapes by design: the shape checks the tracer flags as
         # constants are constants here
@@ -96,14 +136,6 @@ def export_onnx(module: DriverTensorModule,
             raise ExportFailedError(
                 f'export_onnx: the {exporter} exporter failed on '
                 f'{type(module.driver).__name__}: {first_line}{hint}') from err
-    onnx.checker.check_model(path)
-    written = written_opset(path)
-    if written != opset:
-        print_log(f'export_onnx: asked for opset {opset}, the {exporter} '
-                  f'exporter wrote {written}', 'current', level=WARNING)
-    print_log(f'export_onnx: wrote {path} ({exporter} exporter, opset '
-              f'{written}, {osp.getsize(path) / 2**20:.1f} MiB)', 'current')
-    return path
 
 
 def written_opset(path: str) -> int:
