@@ -85,6 +85,40 @@ def test_each_impl_owns_its_patch_embedding_and_input_sizes(impl):
 
 
 @pytest.mark.parametrize('impl', IMPLS)
+def test_patch_padding_and_bias_options(impl):
+    """The public SKGE-Swin patch conv: padding 1, no bias; the grid stays
+    img_size / 4 and the last input row / column are never read."""
+    small = dict(embed_dims=16, depths=(1, 1), num_heads=(1, 1),
+                 out_indices=(0, 1), img_size=64, in_channels=23)
+    model = build(impl, patch_padding=1, patch_bias=False, **small).eval()
+    conv = model.patch_embed_conv
+    assert conv.padding == (1, 1) and conv.bias is None
+    assert conv.kernel_size == conv.stride == (4, 4)
+    assert not any('patch' in k and k.endswith('proj.bias')
+                   or k.endswith('projection.bias')
+                   for k in model.state_dict())
+    x = torch.randn(1, 23, 64, 64)
+    edge = x.clone()
+    edge[..., -1, :] = edge[..., :, -1] = 1e3
+    with torch.no_grad():
+        outs, outs_edge = model(x), model(edge)
+    assert [tuple(o.shape[-2:]) for o in outs] == [(16, 16), (8, 8)]
+    assert all(torch.equal(a, b) for a, b in zip(outs, outs_edge))
+    # the same weights give the same function in both impls (window 8)
+    timm_model = build('timm', patch_padding=1, patch_bias=False,
+                       window_size=8, **small).eval()
+    mmseg_model = build('mmseg', patch_padding=1, patch_bias=False,
+                        window_size=8, **small).eval()
+    mmseg_model.swin.load_state_dict(
+        swin_timm_to_mmseg(timm_model.swin.state_dict()), strict=True)
+    with torch.no_grad():
+        for a, b in zip(timm_model(x), mmseg_model(x)):
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match='patch_padding 2 must be in 0..1'):
+        build(impl, patch_padding=2, **small)
+
+
+@pytest.mark.parametrize('impl', IMPLS)
 def test_unused_stages_are_not_built(impl):
     model = build(impl, out_indices=(0, 1, 2))
     full = build(impl)
@@ -127,6 +161,9 @@ def test_frozen_stages_and_chainable_train(impl):
     (dict(out_indices=(2, 1)), 'out_indices'),
     (dict(out_indices=(0, 4)), 'out_indices'),
     (dict(frozen_stages=5), 'frozen_stages'),
+    (dict(pretrained=True, init_cfg=dict(type='Pretrained', checkpoint='x')),
+     'pretrained or init_cfg'),
+    (dict(pretrained=3), 'pretrained must be'),
 ])
 def test_bad_arguments(kwargs, match):
     kwargs = dict(dict(impl='timm'), **kwargs)

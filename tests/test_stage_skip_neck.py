@@ -122,6 +122,31 @@ def test_resize_is_antialiased_and_projection_commutes():
             rtol=1e-5, atol=1e-5)
 
 
+def test_plain_bilinear_resize_and_concat_order():
+    """The public SKGE-Swin skip: plain bilinear 64 -> 8 (no antialias, no
+    pooling), channels [stage 1 | stage 4]."""
+    s1, s4 = torch.randn(2, 96, 64, 64), torch.randn(2, 768, 8, 8)
+    plain = F.interpolate(s1, size=(8, 8), mode='bilinear',
+                          align_corners=False)
+    assert torch.equal(resize_to(s1, (8, 8), 'bilinear'), plain)
+    assert not torch.allclose(resize_to(s1, (8, 8)), plain)
+    neck = build_neck([96, 768], [(1, 4)], in_stages=[1, 4], fusion='concat',
+                      resize_mode='bilinear', concat_order='source_first')
+    out = neck([s1, s4])[1]
+    assert torch.equal(out, torch.cat([plain, s4], 1))
+    default = build_neck([96, 768], [(1, 4)], in_stages=[1, 4],
+                         fusion='concat')([s1, s4])[1]
+    assert torch.equal(default[:, :768], s4)
+    assert torch.equal(default[:, 768:], resize_to(s1, (8, 8)))
+    up = resize_to(s4, (64, 64), 'bilinear')
+    assert torch.equal(up, resize_to(s4, (64, 64)))  # up: the same
+    with pytest.raises(ValueError, match='resize_mode must be one of'):
+        build_neck([96, 768], [(1, 4)], in_stages=[1, 4], resize_mode='area')
+    with pytest.raises(ValueError, match='concat_order must be one of'):
+        build_neck([96, 768], [(1, 4)], in_stages=[1, 4], fusion='concat',
+                   concat_order='random')
+
+
 def test_in_stages_for_a_sparse_backbone():
     neck = build_neck([96, 768], [(1, 4)], in_stages=[1, 4], fusion='concat')
     outs = neck([torch.randn(1, 96, 64, 64), torch.randn(1, 768, 8, 8)])

@@ -2,7 +2,9 @@
 # DS / RC / IP / VRAM could not be read (null); Test_Total_Metric and FPS
 # are the authors' own offline numbers from their public repository
 # (results_test.csv, results.csv), not re-measured here; the authors trained
-# on the real data, as the *_transfuser configs do. Kept in step with the
+# on the real data, as the *_transfuser configs do. Weights: the authors'
+# released checkpoint, in their format (Weights_Format says how to convert
+# it); only entries with a public checkpoint have one. Kept in step with the
 # configs by tests/test_configs.py.
 Collections:
 - Name: SKGE-Swin
@@ -39,6 +41,26 @@ Models:
     Swin_Impl: —
     Authors_Run: x13
     Training_Data: TransFuser-2021 with x13's splits, x13's schedule
+  Results:
+  - Task: End-to-end driving
+    Dataset: CARLA Town05 long (authors' ClearNoon expert data)
+    Metrics:
+      DS: null
+      RC: null
+      IP: null
+      VRAM: null
+      Test_Total_Metric: 0.4424
+      FPS: 23.86
+- Name: x13_authors
+  Config: configs/x13/x13_authors.py
+  In_Collection: SKGE-Swin
+  Metadata:
+    Paper_Row: x13 baseline (Natan & Miura)
+    Swin_Encoder: —
+    Swin_Impl: —
+    Authors_Run: x13
+    Training_Data: TransFuser-2021 with x13's splits, x13's schedule, as the authors' code (batch 20)
+    Weights_Format: the authors' best_model.pth, convert with tools/convert_checkpoint.py --from x13
   Results:
   - Task: End-to-end driving
     Dataset: CARLA Town05 long (authors' ClearNoon expert data)
@@ -467,6 +489,27 @@ Models:
       VRAM: null
       Test_Total_Metric: 0.4325
       FPS: 22.83
+- Name: swin-t_s14_bev_authors
+  Config: configs/skge/swin-t_s14_bev_authors.py
+  In_Collection: SKGE-Swin
+  Metadata:
+    Paper_Row: SKGE-Swin-tiny, stage 1→4 (proposed)
+    Swin_Encoder: B (BEV)
+    Swin_Impl: mmseg
+    Authors_Run: x13_x13_swin_torchv2
+    Training_Data: TransFuser-2021 with x13's splits, x13's schedule, as the authors' code (batch 8)
+    Weights_Format: the authors' best_model.pth, convert with tools/convert_checkpoint.py --from skgeswin
+  Results:
+  - Task: End-to-end driving
+    Dataset: CARLA Town05 long (authors' ClearNoon expert data)
+    Metrics:
+      DS: null
+      RC: null
+      IP: null
+      VRAM: null
+      Test_Total_Metric: 0.4325
+      FPS: 22.83
+  Weights: https://huggingface.co/fachrinnk4869/skgeswin/resolve/main/best_model.pth
 - Name: swin-t_s14_bev_mmseg
   Config: configs/skge/swin-t_s14_bev_mmseg.py
   In_Collection: SKGE-Swin

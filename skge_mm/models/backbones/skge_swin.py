@@ -8,7 +8,8 @@ from mmseg.registry import MODELS
 from torch import nn
 
 from .swin_mmseg_impl import MMSegSwinStages
-from .swin_pretrained import load_swin_checkpoint
+from .swin_pretrained import (TIMM_DEFAULT_NAMES, fetch_swin_weights,
+                              load_swin_checkpoint, load_swin_state_dict)
 from .swin_spec import SwinSpec, SwinStages
 from .swin_timm_impl import TimmSwinStages
 
@@ -75,12 +76,28 @@ class SKGESwin(BaseModule):
             computing features 0..k-1 (blocks, the merges feeding them and
             their output norms): eval mode and ``requires_grad=False``.
         with_cp: gradient checkpointing.
+        patch_padding: zero padding of the 4x4 patch conv (0; 1 in the
+            public SKGE-Swin code: the grid stays img_size / 4, the conv
+            skips the last input row and column). At most
+            ``(patch_size - 1) // 2``.
+        patch_bias: the patch conv has a bias (True; False in the public
+            SKGE-Swin code).
+        pretrained: ImageNet weights loaded by :meth:`init_weights` (i.e.
+            when training starts, never at build): ``None`` / ``False``
+            none; ``True`` timm's default weights for ``arch``
+            (``'swin_tiny_patch4_window7_224'`` ...); a timm model name,
+            optionally with a tag (``'swin_base_patch4_window7_224.
+            ms_in22k_ft_in1k'``; timm's download into the Hugging Face hub
+            cache); an http(s) URL (torch hub cache); or a local file.
+            Adapted like ``init_cfg``; offline, the error names the file to
+            place and where.
         init_cfg: ``None`` (random init, done at construction for both
             impls) or ``dict(type='Pretrained', checkpoint=<local file>,
             prefix=<optional key prefix>)`` with timm, official or mmseg
             keys; 3-channel patch weights are adapted to ``in_channels``
             with ``timm.models.adapt_input_conv`` and rel-pos tables resized
-            once (timm's resize) when the window differs.
+            once (timm's resize) when the window differs. Not together with
+            ``pretrained``.
 
     Attributes:
         out_channels (List[int]): channels of each output.
@@ -110,8 +127,17 @@ class SKGESwin(BaseModule):
                  drop_path_rate: float = 0.1,
                  frozen_stages: int = -1,
                  with_cp: bool = False,
+                 patch_padding: int = 0,
+                 patch_bias: bool = True,
+                 pretrained: Optional[Union[bool, str]] = None,
                  init_cfg: Optional[Union[dict, List[dict]]] = None) -> None:
         super().__init__(init_cfg=init_cfg)
+        if pretrained and init_cfg is not None:
+            raise ValueError('SKGESwin: give pretrained or init_cfg, not '
+                             'both')
+        if not (pretrained is None or isinstance(pretrained, (bool, str))):
+            raise ValueError(f'SKGESwin: pretrained must be None, a bool or '
+                             f'a str, got {pretrained!r}')
         if impl not in _IMPLS:
             raise ValueError(f'SKGESwin: impl must be one of {list(_IMPLS)}, '
                              f'got {impl!r}')
@@ -141,6 +167,9 @@ class SKGESwin(BaseModule):
         self.window_size = window_size
         self.out_indices = out_indices
         self.frozen_stages = frozen_stages
+        self.arch = arch
+        self.pretrained = (TIMM_DEFAULT_NAMES[arch] if pretrained is True
+                           else pretrained or None)
         self.out_channels: List[int] = [
             spec['embed_dims'] * 2**i for i in out_indices]
         self.strides: List[int] = [patch_size * 2**i for i in out_indices]
@@ -155,13 +184,20 @@ class SKGESwin(BaseModule):
             num_heads=tuple(spec['num_heads'][:num_stages]),
             window_size=window_size, mlp_ratio=mlp_ratio,
             attn_drop_rate=attn_drop_rate, drop_path_rate=drop_path_rate,
-            out_indices=out_indices, with_cp=with_cp))
+            out_indices=out_indices, with_cp=with_cp,
+            patch_padding=patch_padding, patch_bias=patch_bias))
         self._freeze_stages()
 
     def init_weights(self) -> None:
-        """Load ``init_cfg``'s checkpoint; random init happened at build."""
+        """Load ``pretrained`` or ``init_cfg``'s checkpoint; random init
+        happened at build."""
         cfg = self.init_cfg
-        if isinstance(cfg, dict) and cfg.get('type') == 'Pretrained':
+        if self.pretrained:
+            load_swin_state_dict(
+                self.swin, fetch_swin_weights(self.pretrained),
+                self.pretrained, in_channels=self.in_channels,
+                window_size=self.window_size)
+        elif isinstance(cfg, dict) and cfg.get('type') == 'Pretrained':
             load_swin_checkpoint(
                 self.swin, cfg['checkpoint'],
                 in_channels=self.in_channels, window_size=self.window_size,
@@ -177,7 +213,8 @@ class SKGESwin(BaseModule):
 
     @property
     def patch_embed_conv(self) -> nn.Conv2d:
-        """The first layer: Conv2d(in_channels, embed_dims, patch, patch)."""
+        """The first layer: Conv2d(in_channels, embed_dims, patch, patch,
+        padding=patch_padding, bias=patch_bias)."""
         return self.swin.patch_embed_conv
 
     def _frozen_modules(self) -> List[nn.Module]:

@@ -6,7 +6,7 @@ from mmengine.model import constant_init, trunc_normal_init
 from mmseg.models.backbones.swin import SwinTransformer, WindowMSA
 from torch import nn
 
-from .swin_spec import SwinSpec
+from .swin_spec import SwinSpec, patch_conv
 
 
 class MMSegSwinStages(SwinTransformer):
@@ -51,6 +51,8 @@ class MMSegSwinStages(SwinTransformer):
             attn_drop_rate=spec.attn_drop_rate,
             drop_path_rate=spec.drop_path_rate, with_cp=spec.with_cp,
             frozen_stages=-1)
+        self.patch_embed.projection = patch_conv(
+            spec, self.patch_embed.projection)
         self.init_from_scratch()
 
     def init_from_scratch(self) -> None:
@@ -74,7 +76,8 @@ class MMSegSwinStages(SwinTransformer):
 
     @property
     def patch_embed_conv(self) -> nn.Conv2d:
-        """The first layer: Conv2d(in_channels, embed_dims, patch, patch)."""
+        """The first layer: Conv2d(in_channels, embed_dims, patch, patch,
+        padding=patch_padding, bias=patch_bias)."""
         return self.patch_embed.projection
 
     def check_input_size(self, height: int, width: int) -> None:

@@ -1,4 +1,5 @@
-"""Load a local timm / official / mmseg Swin checkpoint into ``SKGESwin``.
+"""Load timm / official / mmseg Swin weights into ``SKGESwin``: a local
+checkpoint, a URL (torch hub cache) or a timm model name (HF hub cache).
 
 Everything is brought to the timm layout first, adapted there once (input
 channels with ``timm.models.adapt_input_conv``, relative-position tables with
@@ -7,6 +8,7 @@ the target layout, so both impls receive identical tensors (mmseg's own
 bicubic table resize differs from timm's by up to 1.4;
 docs/cross_library.md#weight-conversion).
 """
+import os
 from typing import Dict, Optional
 
 import torch
@@ -16,6 +18,8 @@ from timm.models import adapt_input_conv
 from torch import nn
 
 from skge_mm.engine import safe_torch_load
+from ..utils.pretrained_download import (load_timm_state_dict,
+                                         load_url_state_dict)
 from ..utils.swin_convert import (find_swin_roots, swin_mmseg_to_timm,
                                   swin_official_to_timm, swin_timm_to_mmseg)
 
@@ -89,6 +93,41 @@ def _adapt(sub: Dict[str, torch.Tensor], in_channels: int, window_size: int,
                   f'to window {window_size}', logger='current')
 
 
+#: ``SKGESwin(pretrained=True)``: timm's default ImageNet tag per arch
+TIMM_DEFAULT_NAMES = {arch: f'swin_{arch}_patch4_window7_224'
+                      for arch in ('tiny', 'small', 'base', 'large')}
+
+
+def is_url(name: str) -> bool:
+    """An http(s) URL (rather than a local file or a timm name)."""
+    return name.startswith(('http://', 'https://'))
+
+
+def fetch_swin_weights(pretrained: str) -> Dict[str, torch.Tensor]:
+    """The state dict ``pretrained`` names: a URL (downloaded into the torch
+    hub cache), else a local file if one exists there or the name looks like
+    a path, else a timm model name (timm's download into the HF hub cache).
+
+    Raises:
+        FileNotFoundError: a path that does not exist.
+        ValueError: neither a file nor a known timm model name.
+        skge_mm.models.utils.pretrained_download.PretrainedUnavailableError:
+            offline and not cached (the message names the file and where).
+    """
+    if is_url(pretrained):
+        return load_url_state_dict(pretrained, 'SKGESwin')
+    path_like = (os.sep in pretrained or pretrained.endswith(
+        ('.pth', '.pt', '.bin', '.safetensors')))
+    if os.path.isfile(pretrained) or path_like:
+        if pretrained.endswith('.safetensors'):
+            if not os.path.isfile(pretrained):
+                raise FileNotFoundError(f'{pretrained} can not be found.')
+            from safetensors.torch import load_file
+            return load_file(pretrained, device='cpu')
+        return _unwrap(safe_torch_load(pretrained, 'cpu'), pretrained)
+    return load_timm_state_dict(pretrained, 'SKGESwin')
+
+
 def load_swin_checkpoint(swin: nn.Module, filename: str, in_channels: int,
                          window_size: int,
                          prefix: Optional[str] = None) -> None:
@@ -109,8 +148,21 @@ def load_swin_checkpoint(swin: nn.Module, filename: str, in_channels: int,
         ValueError: no (or several) Swin models in the file, or tensors whose
             shapes do not fit (named with the file and keys).
     """
-    sub = _select_root(_unwrap(safe_torch_load(filename, 'cpu'), filename),
-                       filename, prefix)
+    load_swin_state_dict(
+        swin, _unwrap(safe_torch_load(filename, 'cpu'), filename), filename,
+        in_channels, window_size, prefix)
+
+
+def load_swin_state_dict(swin: nn.Module, state_dict: Dict[str, torch.Tensor],
+                         source: str, in_channels: int, window_size: int,
+                         prefix: Optional[str] = None) -> None:
+    """Load the one Swin model in ``state_dict`` into ``swin``.
+
+    Same as :func:`load_swin_checkpoint` for weights already in memory;
+    ``source`` (a file, URL or timm name) names them in messages.
+    """
+    filename = source
+    sub = _select_root(state_dict, filename, prefix)
     sub = _to_timm_layout(sub)
     _adapt(sub, in_channels, window_size, filename)
     layout = swin.layout

@@ -26,6 +26,11 @@ class SwinSpec:
         drop_path_rate: stochastic depth, linear over all built blocks.
         out_indices: 0-based stages to return.
         with_cp: gradient checkpointing of the blocks.
+        patch_padding: zero padding of the patch-embedding conv (0; the
+            public SKGE-Swin code uses 1, which at 256 still gives a 64x64
+            grid: the conv then skips the last input row and column).
+        patch_bias: whether the patch-embedding conv has a bias (True; the
+            public SKGE-Swin code has none).
     """
 
     in_channels: int
@@ -40,6 +45,8 @@ class SwinSpec:
     drop_path_rate: float
     out_indices: Tuple[int, ...]
     with_cp: bool
+    patch_padding: int = 0
+    patch_bias: bool = True
 
 
 class SwinStages(Protocol):
@@ -62,7 +69,8 @@ class SwinStages(Protocol):
 
     @property
     def patch_embed_conv(self) -> nn.Conv2d:
-        """The first layer: Conv2d(in_channels, embed_dims, patch, patch)."""
+        """The first layer: Conv2d(in_channels, embed_dims, patch, patch,
+        padding=patch_padding, bias=patch_bias)."""
 
     def check_input_size(self, height: int, width: int) -> None:
         """Raise ValueError (naming the impl) for an input size the impl
@@ -74,3 +82,19 @@ class SwinStages(Protocol):
 
     def __call__(self, x: Tensor) -> Tuple[Tensor, ...]:
         """[B, C, H, W] → tuple of normalised NCHW stage maps."""
+
+
+def patch_conv(spec: SwinSpec, conv: nn.Conv2d) -> nn.Conv2d:
+    """``conv`` (a library's patch-embedding conv, padding 0 with bias) or,
+    when ``spec`` asks for other padding / bias, a freshly initialised
+    replacement ``Conv2d(in, out, patch, patch, padding, bias)``."""
+    if spec.patch_padding == 0 and spec.patch_bias:
+        return conv
+    if not 0 <= 2 * spec.patch_padding < spec.patch_size:
+        raise ValueError(
+            f'SKGESwin: patch_padding {spec.patch_padding} must be in '
+            f'0..{(spec.patch_size - 1) // 2} (patch_size '
+            f'{spec.patch_size}); more padding adds a row of patches')
+    return nn.Conv2d(conv.in_channels, conv.out_channels,
+                     kernel_size=conv.kernel_size, stride=conv.stride,
+                     padding=spec.patch_padding, bias=spec.patch_bias)

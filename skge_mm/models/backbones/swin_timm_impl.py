@@ -5,7 +5,7 @@ import torch
 from timm.models.swin_transformer import SwinTransformer
 from torch import nn
 
-from .swin_spec import SwinSpec
+from .swin_spec import SwinSpec, patch_conv
 
 
 class TimmSwinStages(nn.Module):
@@ -44,6 +44,7 @@ class TimmSwinStages(nn.Module):
         full.set_grad_checkpointing(spec.with_cp)
         self.img_size = spec.img_size
         self.patch_embed = full.patch_embed
+        self.patch_embed.proj = patch_conv(spec, self.patch_embed.proj)
         self.layers = full.layers
         self.out_indices = spec.out_indices
         for i in self.out_indices:
@@ -51,7 +52,8 @@ class TimmSwinStages(nn.Module):
 
     @property
     def patch_embed_conv(self) -> nn.Conv2d:
-        """The first layer: Conv2d(in_channels, embed_dims, patch, patch)."""
+        """The first layer: Conv2d(in_channels, embed_dims, patch, patch,
+        padding=patch_padding, bias=patch_bias)."""
         return self.patch_embed.proj
 
     def check_input_size(self, height: int, width: int) -> None:

@@ -2,12 +2,16 @@
 
 See docs/models.md#architecture.
 """
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import torchvision
+from mmengine.logging import print_log
 from mmengine.model import BaseModule, kaiming_init
 from mmseg.registry import MODELS
+from timm.models import adapt_input_conv
 from torch import Tensor, nn
+
+from ..utils.pretrained_download import load_url_state_dict
 
 #: torchvision builders by arch name (``weights=None``: no download)
 _ARCHS = {
@@ -25,7 +29,8 @@ class X13EfficientNet(BaseModule):
     The torchvision model is used as is (``classifier`` and ``avgpool`` are
     not kept), so parameter names and order match x13's ``RGB_encoder`` /
     ``SC_encoder`` (``features.<i>...``) and torchvision ImageNet checkpoints
-    load by ``init_cfg=dict(type='Pretrained', checkpoint=<local .pth>)``.
+    load by ``init_cfg=dict(type='Pretrained', checkpoint=<local .pth>)`` or,
+    through torchvision's weights API, by ``pretrained``.
     Stage strides for the default EfficientNet layout: features[0..1] /2,
     [2] /4, [3] /8, [4..5] /16, [6..8] /32. At 256x256 the B3 taps
     ``out_indices=(1, 2, 3, 5, 8)`` give 24@128², 32@64², 48@32², 136@16²
@@ -40,7 +45,21 @@ class X13EfficientNet(BaseModule):
         out_indices: which ``features[i]`` outputs to return, ascending.
         kaiming: re-initialise every Conv2d / Linear weight with
             kaiming-normal (fan-in, ReLU gain) as x13 does for its SC encoder.
-        init_cfg: mmengine init config, e.g. a local Pretrained checkpoint.
+        pretrained: torchvision ImageNet weights, loaded by
+            :meth:`init_weights` (when training starts, never at build):
+            ``None`` / ``False`` none; ``True`` what x13's
+            ``efficientnet_b3(pretrained=True)`` loads, ``IMAGENET1K_V1``;
+            or a weights name of the arch (``'IMAGENET1K_V2'``,
+            ``'DEFAULT'``, ``'EfficientNet_B1_Weights.IMAGENET1K_V2'``).
+            torchvision's download and cache: the file is
+            ``$TORCH_HOME/hub/checkpoints/<file>`` (default
+            ``~/.cache/torch/hub``), e.g.
+            ``efficientnet_b3_rwightman-b3899882.pth``; offline, the error
+            names it. Only ``features`` are loaded (the classifier is not
+            kept); with ``in_channels != 3`` the stem is adapted with
+            ``timm.models.adapt_input_conv``.
+        init_cfg: mmengine init config, e.g. a local Pretrained checkpoint;
+            not together with ``pretrained``.
 
     Inputs: float ``[B, in_channels, H, W]``. Returns a tuple of NCHW maps,
     one per ``out_indices`` entry, with ``out_channels`` / ``strides``.
@@ -58,11 +77,16 @@ class X13EfficientNet(BaseModule):
                  in_channels: int = 3,
                  out_indices: Sequence[int] = (1, 2, 3, 5, 8),
                  kaiming: bool = False,
+                 pretrained: Optional[Union[bool, str]] = None,
                  init_cfg: Optional[Dict] = None) -> None:
         super().__init__(init_cfg=init_cfg)
         if arch not in _ARCHS:
             raise ValueError(f'X13EfficientNet: arch must be one of '
                              f'{sorted(_ARCHS)}, got {arch!r}')
+        if pretrained and init_cfg is not None:
+            raise ValueError('X13EfficientNet: give pretrained or init_cfg, '
+                             'not both')
+        self.pretrained_weights = self._weights(arch, pretrained)
         features = _ARCHS[arch](weights=None).features
         out_indices = tuple(out_indices)
         if (not out_indices or list(out_indices) != sorted(set(out_indices))
@@ -92,6 +116,60 @@ class X13EfficientNet(BaseModule):
             dict(num_chs=ch, reduction=stride, module=f'features.{i}')
             for ch, stride, i in zip(self.out_channels, self.strides,
                                      out_indices)]
+
+    @staticmethod
+    def _weights(arch: str, pretrained: Optional[Union[bool, str]]
+                 ) -> Optional[torchvision.models.WeightsEnum]:
+        """torchvision's weights enum member ``pretrained`` names."""
+        if pretrained is None or pretrained is False:
+            return None
+        enum = torchvision.models.get_model_weights(_ARCHS[arch])
+        name = 'IMAGENET1K_V1' if pretrained is True else pretrained
+        if not isinstance(name, str):
+            raise ValueError(f'X13EfficientNet: pretrained must be None, a '
+                             f'bool or a str, got {pretrained!r}')
+        if name.startswith(enum.__name__ + '.'):
+            name = name[len(enum.__name__) + 1:]
+        try:
+            return enum[name] if name != 'DEFAULT' else enum.DEFAULT
+        except KeyError:
+            raise ValueError(
+                f'X13EfficientNet: pretrained={pretrained!r} is not a '
+                f'torchvision weight of efficientnet_{arch}; choose from '
+                f'{[w.name for w in enum]} or DEFAULT') from None
+
+    def init_weights(self) -> None:
+        """Load ``pretrained`` (torchvision) or ``init_cfg``'s checkpoint."""
+        weights = self.pretrained_weights
+        if weights is None:
+            super().init_weights()
+            return
+        state = load_url_state_dict(weights.url, 'X13EfficientNet',
+                                    fetch=weights.get_state_dict)
+        kept = len(self.features)
+        sub = {k[len('features.'):]: v for k, v in state.items()
+               if k.startswith('features.')
+               and int(k.split('.')[1]) < kept}
+        stem = '0.0.weight'
+        if sub[stem].shape[1] != self.in_channels:
+            sub[stem] = adapt_input_conv(self.in_channels, sub[stem])
+        own = self.features.state_dict()
+        wrong = [f'features.{k}: weights {tuple(v.shape)} vs model '
+                 f'{tuple(own[k].shape)}' for k, v in sub.items()
+                 if k in own and v.shape != own[k].shape]
+        missing = sorted(set(own) - set(sub))
+        unexpected = sorted(set(sub) - set(own))
+        if wrong or missing or unexpected:
+            raise ValueError(
+                f'X13EfficientNet: {weights} does not fit '
+                f'efficientnet_{self.arch}: shape mismatch {wrong or "none"};'
+                f' missing {missing or "none"}; unexpected '
+                f'{unexpected or "none"}')
+        self.features.load_state_dict(sub, strict=True)
+        print_log(f'X13EfficientNet ({self.arch}): loaded {weights} '
+                  f'({len(sub)} tensors of features[0..{kept - 1}])',
+                  logger='current')
+        self._is_init = True
 
     @property
     def last_layer_weight(self) -> str:

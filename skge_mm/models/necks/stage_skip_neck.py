@@ -8,21 +8,34 @@ from mmseg.registry import MODELS
 from timm.layers import LayerNorm2d
 from torch import nn
 
+#: resize modes of :func:`resize_to`
+RESIZE_MODES = ('antialias', 'bilinear')
+#: channel orders of ``fusion='concat'``
+CONCAT_ORDERS = ('target_first', 'source_first')
 
-def resize_to(x: torch.Tensor, size: Tuple[int, int]) -> torch.Tensor:
-    """Resize an NCHW map to ``size`` without aliasing.
 
-    Up-sampling: bilinear, ``align_corners=False``. Down-sampling by an
-    integer factor: ``avg_pool2d`` with that factor (the exact box filter;
-    bilinear would average only the central 2x2 pixels of each 4x4 / 8x8
-    block, docs/models.md#skip-patterns); other down-sampling: bilinear
-    with ``antialias=True``.
+def resize_to(x: torch.Tensor, size: Tuple[int, int],
+              mode: str = 'antialias') -> torch.Tensor:
+    """Resize an NCHW map to ``size``.
+
+    Up-sampling: bilinear, ``align_corners=False`` (both modes).
+    Down-sampling, ``mode='antialias'`` (without aliasing): by an integer
+    factor ``avg_pool2d`` with that factor (the exact box filter; bilinear
+    would average only the central 2x2 pixels of each 4x4 / 8x8 block,
+    docs/models.md#skip-patterns); other factors bilinear with
+    ``antialias=True``. ``mode='bilinear'``: plain ``F.interpolate``
+    bilinear, ``align_corners=False``, no antialias, as the public SKGE-Swin
+    code resizes its stage-1 map 64 → 8 (each output cell then reads only
+    the 2x2 input pixels around its centre).
     """
     # plain ints: a tracer (ONNX export) must see constants, not graph values
     in_h, in_w = (int(s) for s in x.shape[-2:])
     size = tuple(int(s) for s in size)
     if (in_h, in_w) == size:
         return x
+    if mode == 'bilinear':
+        return F.interpolate(x, size=size, mode='bilinear',
+                             align_corners=False)
     if in_h >= size[0] and in_w >= size[1]:
         fh, fw = in_h // size[0], in_w // size[1]
         if fh * size[0] == in_h and fw * size[1] == in_w:
@@ -45,14 +58,17 @@ class StageSkip(nn.Module):
         source_norm: LayerNorm over channels of the source first.
         zero_init: start the projection at zero (the fused map then equals
             the target at step 0).
+        resize_mode: ``'antialias'`` or ``'bilinear'`` (:func:`resize_to`).
 
     Shapes:
         [B, C_s, H_s, W_s] → [B, out_channels or C_s, *size].
     """
 
     def __init__(self, in_channels: int, out_channels: Optional[int],
-                 source_norm: bool, zero_init: bool) -> None:
+                 source_norm: bool, zero_init: bool,
+                 resize_mode: str = 'antialias') -> None:
         super().__init__()
+        self.resize_mode = resize_mode
         self.norm = LayerNorm2d(in_channels) if source_norm else nn.Identity()
         self.proj = (nn.Conv2d(in_channels, out_channels, 1)
                      if out_channels is not None else nn.Identity())
@@ -63,8 +79,8 @@ class StageSkip(nn.Module):
     def forward(self, x: torch.Tensor, size: Tuple[int, int]) -> torch.Tensor:
         x = self.norm(x)
         if x.shape[-2] * x.shape[-1] > size[0] * size[1]:
-            return self.proj(resize_to(x, size))
-        return resize_to(self.proj(x), size)
+            return self.proj(resize_to(x, size, self.resize_mode))
+        return resize_to(self.proj(x), size, self.resize_mode)
 
 
 @MODELS.register_module()
@@ -81,11 +97,14 @@ class StageSkipNeck(BaseModule):
         ``'add'`` (paper): target + sum over its sources of the source
         resized to the target grid and projected by a 1x1 conv to the
         target's channels. ``'concat'`` (public SKGE-Swin code): target
-        concatenated with each resized source along channels (no
-        projection); ``source_norm=True`` reproduces that code's LayerNorm on
-        the source.
-        Resizing: bilinear up, box filter (avg-pool) for integer down factors,
-        antialiased bilinear otherwise (see :func:`resize_to`).
+        and each resized source concatenated along channels (no
+        projection), in ``concat_order``; the public code's LayerNorm on the
+        source is the backbone's output norm of that stage (or
+        ``source_norm=True`` on a backbone without one).
+        Resizing (``resize_mode``): ``'antialias'`` bilinear up, box filter
+        (avg-pool) for integer down factors, antialiased bilinear otherwise;
+        ``'bilinear'`` plain bilinear both ways, the public code's 64 → 8
+        (see :func:`resize_to`).
 
     Args:
         in_channels: channels of each backbone output (``backbone.
@@ -98,6 +117,11 @@ class StageSkipNeck(BaseModule):
             ``out_indices`` skip stages, e.g. ``(1, 4)`` for ``(0, 3)``).
         source_norm: LayerNorm (over channels) on each source before resize.
         zero_init: zero-initialise the projections (``'add'`` only).
+        resize_mode: ``'antialias'`` (default) or ``'bilinear'``.
+        concat_order: ``'target_first'`` (default: ``[target | sources in
+            skips order]``) or ``'source_first'`` (``[sources | target]``,
+            the public SKGE-Swin code's ``[stage 1 | stage 4]``);
+            ``fusion='concat'`` only.
         init_cfg: mmengine init config.
 
     Attributes:
@@ -124,6 +148,8 @@ class StageSkipNeck(BaseModule):
                  in_stages: Optional[Sequence[int]] = None,
                  source_norm: bool = False,
                  zero_init: bool = False,
+                 resize_mode: str = 'antialias',
+                 concat_order: str = 'target_first',
                  init_cfg: Optional[dict] = None) -> None:
         super().__init__(init_cfg=init_cfg)
         in_channels = [int(c) for c in in_channels]
@@ -137,9 +163,17 @@ class StageSkipNeck(BaseModule):
         if fusion not in ('add', 'concat'):
             raise ValueError(f"StageSkipNeck: fusion must be 'add' or "
                              f"'concat', got {fusion!r}")
+        if resize_mode not in RESIZE_MODES:
+            raise ValueError(f'StageSkipNeck: resize_mode must be one of '
+                             f'{RESIZE_MODES}, got {resize_mode!r}')
+        if concat_order not in CONCAT_ORDERS:
+            raise ValueError(f'StageSkipNeck: concat_order must be one of '
+                             f'{CONCAT_ORDERS}, got {concat_order!r}')
         out_stage = in_stages[-1] if out_stage is None else int(out_stage)
         self.skips = self._check_skips(skips, in_stages, out_stage)
         self.fusion = fusion
+        self.resize_mode = resize_mode
+        self.concat_order = concat_order
         self.in_stages = in_stages
         self.out_stage = out_stage
         self.out_stages: List[int] = [s for s in in_stages if s <= out_stage]
@@ -147,7 +181,7 @@ class StageSkipNeck(BaseModule):
         self.fusers = nn.ModuleDict({
             f'{src}_to_{dst}': StageSkip(
                 channels[src], channels[dst] if fusion == 'add' else None,
-                source_norm, zero_init)
+                source_norm, zero_init, resize_mode)
             for src, dst in self.skips
         })
         self.out_channels: List[int] = [
@@ -208,6 +242,8 @@ class StageSkipNeck(BaseModule):
                 outs.append(target)
             elif self.fusion == 'add':
                 outs.append(target + sum(extra))
+            elif self.concat_order == 'source_first':
+                outs.append(torch.cat([*extra, target], dim=1))
             else:
                 outs.append(torch.cat([target, *extra], dim=1))
         return tuple(outs)

@@ -55,6 +55,16 @@ class DrivingEncoder(nn.Module):
         """Input channels the backbone declares (None if it does not)."""
         return getattr(self.backbone, 'in_channels', None)
 
+    def init_weights(self) -> None:
+        """The backbone's and the neck's ``init_weights`` (pretrained
+        weights, ``init_cfg``): mmengine's ``BaseModule.init_weights`` only
+        reaches children that define one, so this plain module passes it on.
+        """
+        for module in (self.backbone, self.neck):
+            if module is not None and hasattr(module, 'init_weights') and \
+                    not getattr(module, 'is_init', False):
+                module.init_weights()
+
     def forward(self, x: Tensor) -> Tuple[Tensor, ...]:
         """Backbone, then the neck when there is one."""
         feats = self.backbone(x)

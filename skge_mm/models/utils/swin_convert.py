@@ -1,7 +1,7 @@
 """Swin Transformer weights between timm (and official) and mmseg key layouts.
 
-The conversion is a pure re-keying plus one channel re-order, as measured in
-``docs/swin_xlib.md`` §2:
+The conversion is a pure re-keying plus one channel re-order
+(docs/cross_library.md#weight-conversion):
 
 * timm keeps each patch merge at the *start* of stages 1..3
   (``layers.{i}.downsample``); official and mmseg keep it at the *end* of
@@ -87,8 +87,8 @@ def _unfold_restore(value: torch.Tensor) -> torch.Tensor:
 
 def _rename_block_tail(tail: str, to_mmseg: bool, key: str) -> str:
     for timm_name, mmseg_name in _BLOCK_RENAMES:
-        src, dst = (timm_name, mmseg_name) if to_mmseg else (mmseg_name,
-                                                               timm_name)
+        src, dst = ((timm_name, mmseg_name) if to_mmseg else
+                    (mmseg_name, timm_name))
         if tail.startswith(src):
             return dst + tail[len(src):]
     raise KeyError(f'Swin conversion: unknown block parameter {key!r}')
@@ -105,8 +105,8 @@ def _timm_root_to_mmseg(sub: Dict[str, torch.Tensor],
     last_stage = _num_stages(list(sub)) - 1
     out = OrderedDict()
     for key, value in sub.items():
-        if key.startswith('head.') or key.endswith(
-            ('relative_position_index', 'attn_mask')):
+        if (key.startswith('head.') or
+                key.endswith(('relative_position_index', 'attn_mask'))):
             continue  # classifier and rebuilt buffers
         if key.startswith('norm.'):  # final norm of a plain timm model
             out[f'norm{last_stage}.{key[5:]}'] = value
@@ -260,8 +260,8 @@ def swin_official_to_timm(state_dict: Mapping) -> Dict:
     def convert(sub: Dict[str, torch.Tensor]) -> Dict[str, torch.Tensor]:
         out = OrderedDict()
         for key, value in sub.items():
-            if key.startswith('head.') or key.endswith(
-                ('relative_position_index', 'attn_mask')):
+            if (key.startswith('head.') or
+                    key.endswith(('relative_position_index', 'attn_mask'))):
                 continue
             m = _MERGE_KEY.match(key)
             out[f'layers.{int(m.group(1)) + 1}.downsample.{m.group(2)}'

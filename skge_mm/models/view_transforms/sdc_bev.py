@@ -43,7 +43,9 @@ def channel_argmax(scores: Tensor) -> Tensor:
 
 @MODELS.register_module()
 class SDCBEV(nn.Module):
-    """Semantic depth cloud bird's-eye view (x13 spec §3), no gradient.
+    """Semantic depth cloud bird's-eye view, no gradient.
+
+    See docs/models.md#sdc-bev.
 
     Every pixel of the front camera is dropped onto the ground plane at
     ``Z = depth`` (forward) and ``X = Z (u - W/2) / fx`` (right), whatever its
