@@ -13,8 +13,8 @@ from .utils.env_check import check_mmcv_version  # noqa: E402
 
 check_mmcv_version()
 
-from . import (agents, datasets, engine, evaluation, models,  # noqa: E402,F401,E501
-               structures, testing, visualization)
+from . import (agents, datasets, engine, evaluation,  # noqa: E402,F401,E501
+               models, structures, testing, visualization)
 from .engine.plain_checkpoint import register_numpy_safe_globals  # noqa: E402
 
 register_numpy_safe_globals()

@@ -4,6 +4,8 @@ from .leaderboard import (DrivingScoreResult, InfractionPenalties,
                           load_results, parse_results)
 from .metrics import DrivingMetric, DrivingScore
 
-__all__ = ['DrivingMetric', 'DrivingScore', 'DrivingScoreResult', 'InfractionPenalties',
-           'LeaderboardFormatError', 'compute_driving_score', 'load_results',
-           'parse_results']
+__all__ = [
+    'DrivingMetric', 'DrivingScore', 'DrivingScoreResult',
+    'InfractionPenalties', 'LeaderboardFormatError', 'compute_driving_score',
+    'load_results', 'parse_results'
+]

@@ -1,4 +1,4 @@
 """skge_mm.models."""
-from . import backbones, necks, utils  # noqa: F401
-from . import data_preprocessors, heads, losses, segmentors  # noqa: F401
 from . import view_transforms  # noqa: F401
+from . import (backbones, data_preprocessors, heads, losses,  # noqa: F401
+               necks, segmentors, utils)
