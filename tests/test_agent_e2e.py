@@ -113,7 +113,8 @@ def reference_items(carla_sample_root):
         type='CarlaTransFuserDataset', data_root=str(carla_sample_root),
         routes=['Town10_tiny'], modalities=('rgb', 'depth'),
         pipeline=[dict(type='LoadCarlaRGB'), dict(type='LoadCarlaDepth'),
-                  dict(type='CarlaCenterCrop'), dict(type='PackDrivingInputs')]))
+                  dict(type='CarlaCenterCrop'),
+                  dict(type='PackDrivingInputs')]))
     return {frame: dataset[frame - 1] for frame in FRAMES}
 
 
@@ -321,3 +322,15 @@ def test_agent_file_imports_as_a_top_level_module(monkeypatch):
     monkeypatch.delitem(sys.modules, path.stem, raising=False)
     module = importlib.import_module(path.stem)
     assert getattr(module, module.get_entry_point()).__name__ == 'SKGEAgent'
+
+
+@pytest.mark.parametrize('config, rounding', [
+    ('configs/x13/x13.py', 'float32'),
+    ('configs/x13/x13_authors.py', 'x13'),
+    ('configs/skge/swin-t_s14_bev_authors.py', 'x13'),
+])
+def test_agent_decodes_depth_as_the_config_trains(config, rounding):
+    """The agent's depth decoding follows the config's LoadCarlaDepth."""
+    from skge_mm.agents.model_loading import depth_rounding_of
+    repo = Path(__file__).resolve().parents[1]
+    assert depth_rounding_of(str(repo / config)) == rounding

@@ -17,6 +17,19 @@ def default_device() -> str:
     return 'cuda' if torch.cuda.is_available() else 'cpu'
 
 
+def depth_rounding_of(config: str) -> str:
+    """The ``rounding`` of ``LoadCarlaDepth`` in the config's evaluation
+    pipeline (``'float32'`` when it sets none), so that the agent decodes
+    the depth camera exactly as the model saw depth in training."""
+    cfg = Config.fromfile(config)
+    for split in ('test_dataloader', 'val_dataloader', 'train_dataloader'):
+        pipeline = cfg.get(split, {}).get('dataset', {}).get('pipeline', [])
+        for step in pipeline:
+            if step.get('type') == 'LoadCarlaDepth':
+                return step.get('rounding', 'float32')
+    return 'float32'
+
+
 def build_driving_model(config: str, checkpoint: Optional[str] = None,
                         device: Optional[str] = None) -> torch.nn.Module:
     """``MODELS.build(cfg.model)``, weights loaded, in eval mode on device.

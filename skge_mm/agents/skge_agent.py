@@ -20,7 +20,7 @@ from skge_mm.agents.fail_safe import (UnsafeInputError, camera_sizes,
                                       check_frame, check_prediction,
                                       check_readings)
 from skge_mm.agents.leaderboard_base import AutonomousAgent, Track
-from skge_mm.agents.model_loading import build_driving_model
+from skge_mm.agents.model_loading import build_driving_model, depth_rounding_of
 from skge_mm.agents.pid import WaypointPID
 from skge_mm.agents.route_planner import RoutePlanner, road_option_value
 from skge_mm.agents.sensor_input import (CarlaSensorDecoder, ModelInputBuilder,
@@ -79,7 +79,8 @@ class SKGEAgent(AutonomousAgent):
         self.model = model if model is not None else build_driving_model(
             settings.config, settings.checkpoint, settings.device)
         self.decoder = CarlaSensorDecoder(
-            nan_compass_to_zero=settings.nan_compass_to_zero)
+            nan_compass_to_zero=settings.nan_compass_to_zero,
+            depth_rounding=depth_rounding_of(settings.config))
         self.input_builder = ModelInputBuilder(settings.crop_size)
         self.pid = WaypointPID(clip_delta=settings.clip_delta,
                                max_throttle=settings.max_throttle)
