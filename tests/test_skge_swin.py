@@ -277,11 +277,15 @@ def test_pretrained_from_an_mmseg_layout_file(tmp_path, stock_timm_file,
 def test_pretrained_errors_name_the_file(tmp_path, stock_timm_file):
     stock = stock_timm_file[1]
     two = tmp_path / 'two.pth'
-    torch.save({**{f'a.{k}': v for k, v in stock.items()},
+    torch.save({**{f'a.{k}': v + 1 for k, v in stock.items()},
                 **{f'b.{k}': v for k, v in stock.items()}}, two)
     with pytest.raises(ValueError, match=f'{two}: expected one Swin model'):
         pretrained('timm', two)
-    assert pretrained('timm', two, prefix='b.') is not None
+    # the prefix picks model b (a's weights are all shifted by one)
+    chosen = pretrained('timm', two, prefix='b.').swin.state_dict()
+    assert torch.equal(chosen['norm3.weight'], stock['norm.weight'])
+    qkv = 'layers.1.blocks.0.attn.qkv.weight'
+    assert torch.equal(chosen[qkv], stock[qkv])
     wide = tmp_path / 'wide.pth'
     torch.save(SwinTransformer(img_size=48, window_size=3, embed_dim=48,
                                depths=(2, 2, 2, 2),
