@@ -299,6 +299,7 @@ def test_agent_json_settings_and_errors(tmp_path, monkeypatch):
         agent.run_step({}, 0.0)
 
 
+@pytest.mark.slow
 def test_run_step_with_the_real_x13_model(carla_sample_root, tmp_path):
     """x13 as SKGEDriver (tests/test_driver.py's config), random weights."""
     x13_cfg = pytest.importorskip('test_driver').X13_CFG

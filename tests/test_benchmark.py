@@ -49,6 +49,7 @@ def cli_run():
     return json.loads(out.getvalue()), err.getvalue()
 
 
+@pytest.mark.slow
 def test_cli_json_has_the_expected_keys(cli_run):
     report, _ = cli_run
     assert set(report) == {'settings', 'isolated', 'results'}

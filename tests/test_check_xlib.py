@@ -26,6 +26,7 @@ MMSEG_CFG = str(REPO / 'configs' / 'skge' / 'swin-t_s14_bev_mmseg.py')
 TOOL_MAIN = runpy.run_path(str(REPO / 'tools' / 'check_xlib.py'))['main']
 
 
+@pytest.mark.slow
 def test_window8_pair_agrees_everywhere():
     report = compare_xlib(TIMM_CFG, MMSEG_CFG)
     assert report.passed, report.diagnosis
@@ -44,6 +45,7 @@ def test_window8_pair_agrees_everywhere():
     assert text.count('| tensor') == 1 and 'PASS' in text
 
 
+@pytest.mark.slow
 def test_window7_cli_exits_nonzero_and_names_the_cause(capsys):
     code = TOOL_MAIN([TIMM_CFG, MMSEG_CFG, '--window-size', '7'])
     captured = capsys.readouterr()
@@ -55,6 +57,7 @@ def test_window7_cli_exits_nonzero_and_names_the_cause(capsys):
     assert 'docs/cross_library.md#window-7' in out
 
 
+@pytest.mark.slow
 def test_cli_json_and_usage_errors(capsys):
     assert TOOL_MAIN([TIMM_CFG, MMSEG_CFG, '--json']) == 0
     report = json.loads(capsys.readouterr().out)
@@ -69,6 +72,7 @@ def test_cli_json_and_usage_errors(capsys):
     assert 'no SKGESwin' in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_same_impl_twice_is_not_a_pair():
     with pytest.raises(ValueError, match='not a timm / mmseg pair'):
         compare_xlib(TIMM_CFG, TIMM_CFG)

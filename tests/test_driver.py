@@ -208,6 +208,7 @@ class TensorForward(torch.nn.Module):
         return self.driver.forward_tensors(rgb, depth, target_point, speed)
 
 
+@pytest.mark.slow
 def test_tensor_forward_exports(model, batch):
     data = model.data_preprocessor(batch, False)
     args = tuple(data['inputs'][k]

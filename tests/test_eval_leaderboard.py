@@ -36,6 +36,7 @@ def results_file(tmp_path):
     return path
 
 
+@pytest.mark.slow
 def test_json_output_in_a_subprocess(results_file):
     done = subprocess.run(
         [sys.executable, str(TOOL), str(results_file), '--json',

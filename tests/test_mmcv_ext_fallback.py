@@ -76,6 +76,7 @@ _FAKE_REAL_EXT = textwrap.dedent('''
 ''')
 
 
+@pytest.mark.slow
 def test_real_ext_is_never_replaced():
     proc = subprocess.run([sys.executable, '-c', _FAKE_REAL_EXT],
                           capture_output=True, text=True, timeout=300)
@@ -83,6 +84,7 @@ def test_real_ext_is_never_replaced():
     assert 'REAL_EXT_KEPT' in proc.stdout
 
 
+@pytest.mark.slow
 def test_standin_installed_before_first_mmseg_import():
     """A fresh interpreter: `import skge_mm` alone makes mmseg.models work."""
     code = 'import skge_mm; import mmseg.models; print("OK")'

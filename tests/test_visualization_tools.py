@@ -98,6 +98,7 @@ def test_plot_curves_cli_writes_png(tmp_path, capsys):
     assert 'train loss (12 points)' in listing
 
 
+@pytest.mark.slow
 def test_visualize_cli_writes_panels(carla_sample_root, tmp_path):
     config = tmp_path / 'x13_sample.py'
     config.write_text(

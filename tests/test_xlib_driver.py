@@ -4,6 +4,7 @@ The timm driver's weights are converted with ``swin_timm_to_mmseg`` (Swin
 roots re-keyed, every other weight copied as is) and loaded strictly into the
 mmseg driver. Window 8, float32, CPU, eval.
 """
+import pytest
 import torch
 from mmseg.registry import MODELS
 from test_xlib import randomise_
@@ -33,6 +34,7 @@ def driver_cfg(impl: str) -> dict:
 
 
 @torch.no_grad()
+@pytest.mark.slow
 def test_driver_outputs_agree_across_swin_impls():
     torch.manual_seed(0)
     timm_driver = randomise_(MODELS.build(driver_cfg('timm'))).eval()
