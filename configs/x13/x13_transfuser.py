@@ -6,3 +6,7 @@ _base_ = [
     '../_base_/datasets/x13_carla.py',
     '../_base_/schedules/x13_plateau.py',
 ]
+# Encoder A (EfficientNet-B3) starts from torchvision's ImageNet weights, as
+# both authors train it (docs/models.md#pretrained-weights; offline, the error
+# names the file to place in torch's hub cache).
+model = dict(rgb_encoder=dict(backbone=dict(pretrained=True)))
