@@ -1,5 +1,6 @@
 """Shared fixtures: the mmseg default scope and the real sample data."""
 import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -53,3 +54,38 @@ def carla_sample_extras_root() -> Path:
 def eval_vectors_root() -> Path:
     """``../shared/data/carla_eval_test_vectors`` (a real results file)."""
     return _shared('carla_eval_test_vectors')
+
+
+@pytest.fixture
+def log_capture(monkeypatch):
+    """``log_capture(module)`` → a list that collects every message the
+    module passes to its ``print_log`` (for asserting on log lines)."""
+
+    def capture(module):
+        messages = []
+        monkeypatch.setattr(module, 'print_log',
+                            lambda msg, *args, **kwargs: messages.append(msg))
+        return messages
+
+    return capture
+
+
+@pytest.fixture(scope='module')
+def synthetic_route_base(tmp_path_factory):
+    """One generated route (``Synth01_tiny``, 10 frames, seed 5), made once
+    per test module; tests must not change it (use
+    ``synthetic_route_root``)."""
+    from skge_mm.datasets.synthetic import make_synthetic_dataset
+    root = tmp_path_factory.mktemp('synthetic_route')
+    make_synthetic_dataset(str(root), num_routes=1, frames_per_route=10,
+                           seed=5, progress=False)
+    return root
+
+
+@pytest.fixture
+def synthetic_route_root(synthetic_route_base, tmp_path, monkeypatch):
+    """A fresh copy of ``synthetic_route_base`` to corrupt, with its own
+    index cache."""
+    monkeypatch.setenv('SKGE_MM_CACHE_DIR', str(tmp_path / 'cache'))
+    shutil.copytree(synthetic_route_base, tmp_path / 'data')
+    return tmp_path / 'data'

@@ -6,7 +6,6 @@ every sample that needs it.
 """
 import json
 import os
-import shutil
 import stat
 
 import cv2
@@ -16,7 +15,6 @@ from mmseg.registry import DATASETS
 
 from skge_mm.datasets import CarlaDataError
 from skge_mm.datasets.route_index import CACHE_NAME, RouteIndexer
-from skge_mm.datasets.synthetic import make_synthetic_dataset
 
 TOWN = 'Synth01_tiny'
 ROUTE = 'routes_synth01_tiny_01_01_00_00_00'
@@ -25,29 +23,16 @@ PIPELINE = [dict(type='LoadCarlaRGB'), dict(type='LoadCarlaDepth'),
             dict(type='PackDrivingInputs')]
 
 
-@pytest.fixture(scope='module')
-def base_root(tmp_path_factory):
-    root = tmp_path_factory.mktemp('base')
-    make_synthetic_dataset(str(root), num_routes=1, frames_per_route=10,
-                           seed=5, progress=False)
-    return root
+@pytest.fixture
+def root(synthetic_route_root):
+    return synthetic_route_root
 
 
 @pytest.fixture
-def root(base_root, tmp_path, monkeypatch):
-    monkeypatch.setenv('SKGE_MM_CACHE_DIR', str(tmp_path / 'cache'))
-    shutil.copytree(base_root, tmp_path / 'data')
-    return tmp_path / 'data'
-
-
-@pytest.fixture
-def logs(monkeypatch):
+def logs(log_capture):
     """Messages the dataset logs."""
     import skge_mm.datasets.carla_transfuser_dataset as module
-    messages = []
-    monkeypatch.setattr(module, 'print_log',
-                        lambda msg, *args, **kwargs: messages.append(msg))
-    return messages
+    return log_capture(module)
 
 
 def build(root, strict=False, **kwargs):

@@ -160,11 +160,8 @@ OUTPUT_CASES = {
 
 
 @pytest.fixture
-def logs(monkeypatch):
-    messages = []
-    monkeypatch.setattr(agent_module, 'print_log',
-                        lambda msg, *a, **k: messages.append(msg))
-    return messages
+def logs(log_capture):
+    return log_capture(agent_module)
 
 
 @pytest.fixture(scope='module')

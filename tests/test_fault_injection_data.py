@@ -15,6 +15,7 @@ import shutil
 import numpy as np
 import pytest
 from mmseg.registry import DATASETS
+from test_datasets_bad_data import ROUTE, TOWN
 
 import skge_mm.datasets.carla_transfuser_dataset as dataset_module
 from skge_mm.datasets import CarlaDataError, PackDrivingInputs
@@ -22,8 +23,6 @@ from skge_mm.datasets.carla_io import read_lidar, read_measurements
 from skge_mm.datasets.route_index import RouteIndexer
 from skge_mm.datasets.synthetic import make_synthetic_dataset
 
-TOWN = 'Synth01_tiny'
-ROUTE = 'routes_synth01_tiny_01_01_00_00_00'
 INF = math.inf
 
 # name: (frame, JSON keys to set, strict reason, strict field, lenient count)
@@ -67,36 +66,23 @@ ACCEPTED = {
 }
 
 
-@pytest.fixture(scope='module')
-def base_root(tmp_path_factory):
-    root = tmp_path_factory.mktemp('base')
-    make_synthetic_dataset(str(root), num_routes=1, frames_per_route=10,
-                           seed=5, progress=False)
-    return root
+@pytest.fixture
+def root(synthetic_route_root):
+    return synthetic_route_root
 
 
 @pytest.fixture
-def root(base_root, tmp_path, monkeypatch):
-    monkeypatch.setenv('SKGE_MM_CACHE_DIR', str(tmp_path / 'cache'))
-    shutil.copytree(base_root, tmp_path / 'data')
-    return tmp_path / 'data'
-
-
-@pytest.fixture
-def meas_root(base_root, tmp_path, monkeypatch):
+def meas_root(synthetic_route_base, tmp_path, monkeypatch):
     """Only the measurements folder (fast to copy and to index)."""
     monkeypatch.setenv('SKGE_MM_CACHE_DIR', str(tmp_path / 'cache'))
-    src = base_root / TOWN / ROUTE / 'measurements'
+    src = synthetic_route_base / TOWN / ROUTE / 'measurements'
     shutil.copytree(src, tmp_path / 'data' / TOWN / ROUTE / 'measurements')
     return tmp_path / 'data'
 
 
 @pytest.fixture
-def logs(monkeypatch):
-    messages = []
-    monkeypatch.setattr(dataset_module, 'print_log',
-                        lambda msg, *args, **kwargs: messages.append(msg))
-    return messages
+def logs(log_capture):
+    return log_capture(dataset_module)
 
 
 def build(root, strict=False, modalities=(), pipeline=(), **kwargs):

@@ -114,11 +114,8 @@ def params(runner):
 
 
 @pytest.fixture
-def logs(monkeypatch):
-    messages = []
-    monkeypatch.setattr(guard_module, 'print_log',
-                        lambda msg, *a, **k: messages.append(msg))
-    return messages
+def logs(log_capture):
+    return log_capture(guard_module)
 
 
 # frame poisoned → (reason in the message, batch 1 or 2 of each epoch)

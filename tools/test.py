@@ -50,13 +50,8 @@ def _jsonable(value):
 def main(argv=None):
     """Test as the command line (or ``argv``) says; returns the metrics."""
     args = parse_args(argv)
-    with cli.read_config(args.config):
-        cfg = load_runner_config(args.config, args.work_dir, None,
-                                 args.launcher)
-    cli.merge_cfg_options(cfg, args.cfg_options)
-    if args.work_dir is not None:  # the command line wins over the options
-        cfg.work_dir = args.work_dir
-    cli.check_runner_numbers(cfg, args.config)
+    cfg = load_runner_config(args.config, args.work_dir, args.cfg_options,
+                             args.launcher)
     missing = [key for key in ('test_dataloader', 'test_cfg', 'test_evaluator')
                if not cfg.get(key)]
     if missing:

@@ -95,13 +95,8 @@ def _is_rank_zero() -> bool:
 def main(argv=None):
     """Train as the command line (or ``argv``) says; returns the Runner."""
     args = parse_args(argv)
-    with cli.read_config(args.config):
-        cfg = load_runner_config(args.config, args.work_dir, None,
-                                 args.launcher)
-    cli.merge_cfg_options(cfg, args.cfg_options)
-    if args.work_dir is not None:  # the command line wins over the options
-        cfg.work_dir = args.work_dir
-    cli.check_runner_numbers(cfg, args.config)
+    cfg = load_runner_config(args.config, args.work_dir, args.cfg_options,
+                             args.launcher)
     if args.amp:
         enable_amp(cfg)
     cli.check_output_dir(cfg.work_dir, '--work-dir')

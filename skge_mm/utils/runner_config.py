@@ -7,6 +7,8 @@ from typing import Optional, Sequence
 
 from mmengine.config import Config, DictAction
 
+from skge_mm.utils import cli
+
 
 def load_runner_config(config: str,
                        work_dir: Optional[str] = None,
@@ -14,18 +16,22 @@ def load_runner_config(config: str,
                        launcher: str = 'none') -> Config:
     """Read ``config``, apply ``--cfg-options`` and the work-dir priority.
 
-    The work dir is the CLI's ``work_dir`` if given, else the config's, else
-    ``./work_dirs/<config name>`` (mmseg's rule).
+    The work dir is the CLI's ``work_dir`` if given, else the config's
+    (after the options), else ``./work_dirs/<config name>`` (mmseg's rule).
+    Batch sizes, worker counts and loop lengths are checked.
+
+    Raises:
+        CLIError: a missing or unreadable config, options that do not
+            merge, an invalid number (one-line ``error: <field>: <what>``).
     """
-    cfg = Config.fromfile(config)
+    cfg = cli.load_config(config, cfg_options)
     cfg.launcher = launcher
-    if cfg_options is not None:
-        cfg.merge_from_dict(cfg_options)
     if work_dir is not None:
         cfg.work_dir = work_dir
     elif cfg.get('work_dir', None) is None:
         cfg.work_dir = osp.join('./work_dirs',
                                 osp.splitext(osp.basename(config))[0])
+    cli.check_runner_numbers(cfg, config)
     return cfg
 
 
