@@ -186,6 +186,7 @@ def test_route_deviation_ends_the_route():
     assert 0 < record['scores']['score_route'] < 100
 
 
+@pytest.mark.slow
 def test_blocked_and_timeout():
     lanes = _lanes()
     u, v, w = _junction('none')
@@ -366,6 +367,7 @@ def test_same_seed_same_record():
     assert a == b
 
 
+@pytest.mark.slow
 def test_record_writes_a_video_and_a_top_down_png(tmp_path):
     from skge_mm.evaluation.closed_loop.recording import RouteRecorder
     spec = _straight_spec(scenarios=[ScenarioSpec('ObstacleInLane', 25.0)])
@@ -375,3 +377,88 @@ def test_record_writes_a_video_and_a_top_down_png(tmp_path):
     assert result.record['infractions']['collisions_layout']
     video, png = tmp_path / 'route.mp4', tmp_path / 'route_topdown.png'
     assert video.stat().st_size > 1000 and png.stat().st_size > 1000
+
+
+def test_summary_rates_are_per_km_driven(tmp_path):
+    """Per km driven, pooled over a run's routes: Σ n / Σ RC/100 · L/1000;
+    a run that drove nothing has no rate (None, 'n/a' in the table)."""
+    def record(index, rc, length, vehicle_hits):
+        rec = route_record(f'RouteScenario_{index}', index, [], False,
+                           length, 1.0, 1.0)
+        rec['scores'] = dict(score_route=rc, score_penalty=1.0,
+                             score_composed=rc)
+        rec['infractions']['collisions_vehicle'] = ['hit'] * vehicle_hits
+        return rec
+    files = {}
+    for seed, recs in ((0, [record(0, 50.0, 1000.0, 1),
+                            record(1, 100.0, 500.0, 2)]),
+                       (1, [record(0, 0.0, 1000.0, 0),
+                            record(1, 0.0, 500.0, 0)])):
+        path = tmp_path / f'results_seed{seed}.json'
+        path.write_text(json.dumps({'_checkpoint': {'records': recs}}))
+        files[seed] = str(path)
+    summary = R.summarise(files, 2, 1)
+    runs = summary['runs']
+    assert runs[0]['km_driven'] == 1.0
+    assert runs[0]['per_km']['collisions_vehicle'] == 3.0
+    assert runs[1]['km_driven'] == 0.0
+    assert all(v is None for v in runs[1]['per_km'].values())
+    assert summary['per_km']['collisions_vehicle'] == dict(mean=3.0,
+                                                           std=0.0)
+    assert summary['DS'] == dict(mean=37.5, std=float(np.std(
+        [75.0, 0.0], ddof=1)))
+    brake = R.summarise({1: files[1]}, 2, 1)
+    assert brake['per_km']['collisions_vehicle'] is None
+    assert '| n/a |' in R.summary_table(brake, 'brake')
+
+
+def test_vehicles_never_drive_into_a_standing_ego():
+    """Closed-loop physics: cars from behind and from the side, on paths
+    straight through the ego, stop short of it (no contact ever)."""
+    from skge_mm.datasets.synthetic.geometry import Polyline
+    from skge_mm.datasets.synthetic.traffic import VEHICLE, Mover
+    from skge_mm.datasets.synthetic.world import SyntheticWorld
+    world = SyntheticWorld(seed=0, map_seed=101, num_vehicles=0,
+                           num_walkers=0, lidar=False, route_length=80.0,
+                           physics=True)
+    ego = world.ego
+    fwd = np.array([np.cos(ego.yaw), np.sin(ego.yaw)])
+    side = np.array([-fwd[1], fwd[0]])
+    for k, d in enumerate((fwd, side, -side)):
+        path = Polyline(np.array([ego.xy - 25 * d, ego.xy + 25 * d]))
+        world.traffic.vehicles.append(Mover(
+            path.resample(0.5), 0.0, 7.0, 7.0, (2.3, 0.95, 0.75),
+            (200, 0, 0), VEHICLE, actor_id=100 + k, type_id='vehicle.x'))
+    stopped = set()
+    for _ in range(160):  # 8 s
+        world.step((0.0, 0.0, 1.0), render=False)
+        assert not world.contacts
+        stopped |= {car.actor_id for car in world.traffic.vehicles
+                    if car.speed == 0.0 and car.s > 5.0}
+    assert stopped == {100, 101, 102}
+
+
+def test_route_record_and_summary_count_emergency_stops(tmp_path):
+    """The agent's fail-safe braking ticks reach the route record (meta)
+    and the summary over runs."""
+    class FailSafeCounting(ScriptedAgent):
+        def run_step(self, input_data, timestamp):
+            control = super().run_step(input_data, timestamp)
+            if 1.0 < timestamp <= 1.5:  # ten ticks of garbage, say
+                self.emergency_stops = getattr(self, 'emergency_stops',
+                                               0) + 1
+                self.emergency_reasons = {'gps': self.emergency_stops}
+            return control
+
+    agent = FailSafeCounting(lambda world, data, t: (0.0, 0.5, 0.0))
+    record = _run(_straight_spec(), agent).record
+    assert record['meta']['emergency_stops'] == 10
+    assert record['meta']['emergency_stop_reasons'] == {'gps': 10}
+    assert _run(_straight_spec(), BrakeAgent(),
+                max_ticks=5).record['meta']['emergency_stops'] == 0
+    path = tmp_path / 'results_seed0.json'
+    path.write_text(json.dumps({'_checkpoint': {'records': [record]}}))
+    summary = R.summarise({0: str(path)}, 1, 1)
+    assert summary['runs'][0]['emergency_stops'] == 10
+    assert summary['emergency_stops']['mean'] == 10
+    assert R.summary_table(summary).rstrip().endswith('| 10.0 ± 0.0 |')

@@ -24,9 +24,22 @@ REAL_DATA_TWINS = {
     'swin-t_s14_bev_transfuser': 'swin-t_s14_bev',
     'x13_transfuser': 'x13',
 }
+#: the authors' released models (on the real data) -> the real-data config
+#: they are based on, with their train batch size
+AUTHORS_CONFIGS = {
+    'x13_authors': ('x13_transfuser', 20),
+    'swin-t_s14_bev_authors': ('swin-t_s14_bev_transfuser', 8),
+}
+#: closed-loop training leaf -> the built-in-world leaf with the same model
+CLOSED_LOOP_TWINS = {
+    'swin-t_s14_bev_closed_loop': 'swin-t_s14_bev',
+    'x13_closed_loop': 'x13',
+}
 #: 13 paper rows in two Swin libraries, plus the x13 baseline, plus the two
-#: main models on the real data
-EXPECTED_NUM_CONFIGS = 13 * 2 + 1 + len(REAL_DATA_TWINS)
+#: main models on the real data, plus the authors' two released models,
+#: plus the two main models on the closed-loop training data
+EXPECTED_NUM_CONFIGS = (13 * 2 + 1 + len(REAL_DATA_TWINS) +
+                        len(AUTHORS_CONFIGS) + len(CLOSED_LOOP_TWINS))
 #: top-level names that mmengine's Runner (or Config) reads; anything else
 #: in a config would be a helper variable leaking into the saved config
 RUNNER_KEYS = (set(inspect.signature(Runner.__init__).parameters) -
@@ -47,10 +60,13 @@ def test_config_count():
     names = [p.stem for p in MODEL_CONFIGS]
     assert len(names) == EXPECTED_NUM_CONFIGS, names
     timm = {n for n in names if n.startswith('swin') and
-            not n.endswith('_mmseg') and n not in REAL_DATA_TWINS}
+            not n.endswith('_mmseg') and n not in REAL_DATA_TWINS and
+            n not in AUTHORS_CONFIGS and n not in CLOSED_LOOP_TWINS}
     assert {f'{n}_mmseg' for n in timm} <= set(names)
     assert set(REAL_DATA_TWINS.values()) <= set(names)
     assert set(REAL_DATA_TWINS) <= set(names)
+    assert set(AUTHORS_CONFIGS) <= set(names)
+    assert set(CLOSED_LOOP_TWINS) <= set(names)
 
 
 def test_no_environment_switch_in_configs():
@@ -68,25 +84,63 @@ def test_data_and_schedule_follow_the_config_tree(path):
                         for s in ('train', 'val', 'test'))
     assert cfg.optim_wrapper.optimizer.lr == 1e-4
     assert cfg.val_evaluator.type == cfg.test_evaluator.type == 'DrivingMetric'
-    if path.stem in REAL_DATA_TWINS:
-        assert 'x13_carla.py' in bases and 'x13_plateau.py' in bases
+    if path.stem in REAL_DATA_TWINS or path.stem in AUTHORS_CONFIGS:
+        base, batch = AUTHORS_CONFIGS.get(path.stem, (None, 8))
+        assert (f'./{base}.py' in bases if base else
+                'x13_carla.py' in bases and 'x13_plateau.py' in bases)
         assert {train.type, val.type, test.type} == {'CarlaTransFuserDataset'}
         assert train.routes == X13_TRAIN_ROUTES
         assert val.routes == ['Town05_short', 'Town05_tiny'] and val.test_mode
         assert test.routes == ['Town05_long'] and test.test_mode
         assert (train.data_root == val.data_root == test.data_root ==
                 'data/transfuser/14_weathers_full_data')
-        assert cfg.train_dataloader.batch_size == 8
+        assert cfg.train_dataloader.batch_size == batch
         assert cfg.train_cfg.max_epochs == 200
+    if path.stem in AUTHORS_CONFIGS:
+        # the real-data config's pipeline with x13's depth rounding only
+        real = Config.fromfile(str(_path(base)))
+        for split in ('train', 'val', 'test'):
+            ours = cfg[f'{split}_dataloader'].dataset.pipeline
+            theirs = [
+                dict(t, rounding='x13') if t['type'] == 'LoadCarlaDepth'
+                else t for t in real[f'{split}_dataloader'].dataset.pipeline]
+            assert ours == theirs, split
+        assert cfg.model.data_preprocessor.normalize == 'x13'
+        assert cfg.model.rgb_encoder.backbone.pretrained is True
+        assert cfg.val_dataloader.batch_size == batch
+        for key in set(cfg.keys()) | set(real.keys()):
+            if key not in ('model', 'train_dataloader', 'val_dataloader',
+                           'test_dataloader'):
+                assert cfg.get(key) == real.get(key), key
+    elif path.stem in REAL_DATA_TWINS:
         twin = Config.fromfile(str(_path(REAL_DATA_TWINS[path.stem])))
+        # the same model, but Encoder A starts from ImageNet as the authors'
+        assert cfg.model.rgb_encoder.backbone.pretrained is True
+        assert 'pretrained' not in twin.model.rgb_encoder.backbone
+        twin.model.rgb_encoder.backbone.pretrained = True
         assert cfg.model == twin.model
         for key in set(cfg.keys()) | set(twin.keys()):
-            if key not in ('train_dataloader', 'val_dataloader',
+            if key not in ('model', 'train_dataloader', 'val_dataloader',
                            'test_dataloader', 'train_cfg'):
                 assert cfg.get(key) == twin.get(key), key
         assert {k: v for k, v in cfg.train_cfg.items() if k != 'max_epochs'
                 } == {k: v for k, v in twin.train_cfg.items()
                       if k != 'max_epochs'}
+    elif path.stem in CLOSED_LOOP_TWINS:
+        # the expert's closed-loop routes on towns of no evaluation set
+        assert 'closed_loop_train.py' in bases and 'x13_plateau.py' in bases
+        assert {train.type, val.type, test.type} == {'CarlaTransFuserDataset'}
+        assert (train.data_root == val.data_root == test.data_root ==
+                'data/synthetic_closed_loop')
+        assert train.routes == [f'Synth{t}_short' for t in range(31, 39)]
+        assert val.routes == test.routes == ['Synth39_short']
+        assert val.test_mode and test.test_mode
+        assert cfg.train_dataloader.batch_size == 4
+        assert cfg.train_cfg.max_epochs == 1
+        twin = Config.fromfile(str(_path(CLOSED_LOOP_TWINS[path.stem])))
+        assert cfg.model == twin.model
+        assert cfg.optim_wrapper == twin.optim_wrapper
+        assert cfg.param_scheduler == twin.param_scheduler
     else:
         assert 'x13_carla.py' not in bases and 'x13_plateau.py' not in bases
         assert {train.type, val.type, test.type} == {'SyntheticCarlaDataset'}
@@ -173,7 +227,9 @@ def test_config_builds_and_trains_one_step(path):
     model = MODELS.build(cfg.model)
     impl = {b.get('impl') for b in (cfg.model.rgb_encoder.backbone,
                                     cfg.model.bev_encoder.backbone)}
-    assert ('mmseg' in impl) == path.stem.endswith('_mmseg')
+    # the public SKGE-Swin pads like mmseg (configs/skge/README.md)
+    assert ('mmseg' in impl) == (path.stem.endswith('_mmseg') or
+                                 path.stem == 'swin-t_s14_bev_authors')
     with_lidar = cfg.model.sdc.get('with_lidar', False)
     batch = pseudo_collate([_item(with_lidar)])
     optim = OptimWrapper(torch.optim.AdamW(model.parameters(), lr=1e-4))
@@ -190,7 +246,8 @@ def test_metafile_lists_every_config():
     on_disk = {str(p.relative_to(REPO)) for p in MODEL_CONFIGS}
     assert listed == on_disk
     for model in meta['Models']:  # the data each entry trains on
-        real = Path(model['Config']).stem in REAL_DATA_TWINS
+        real = Path(model['Config']).stem in {*REAL_DATA_TWINS,
+                                              *AUTHORS_CONFIGS}
         data = model['Metadata']['Training_Data']
         assert data.startswith('TransFuser-2021' if real else 'built-in'), (
             model['Name'], data)

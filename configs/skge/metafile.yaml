@@ -605,3 +605,41 @@ Models:
       VRAM: null
       Test_Total_Metric: 0.9682
       FPS: 27.49
+- Name: x13_closed_loop
+  Config: configs/x13/x13_closed_loop.py
+  In_Collection: SKGE-Swin
+  Metadata:
+    Paper_Row: x13 baseline (Natan & Miura)
+    Swin_Encoder: —
+    Swin_Impl: —
+    Authors_Run: x13
+    Training_Data: built-in synthetic world, closed-loop expert routes (towns of no evaluation route set), 1 epoch
+  Results:
+  - Task: End-to-end driving
+    Dataset: built-in synthetic world, configs/routes/synth_short.xml
+    Metrics:
+      DS: null
+      RC: null
+      IP: null
+      VRAM: null
+      Test_Total_Metric: null
+      FPS: null
+- Name: swin-t_s14_bev_closed_loop
+  Config: configs/skge/swin-t_s14_bev_closed_loop.py
+  In_Collection: SKGE-Swin
+  Metadata:
+    Paper_Row: SKGE-Swin-tiny, stage 1→4 (proposed)
+    Swin_Encoder: B (BEV)
+    Swin_Impl: timm
+    Authors_Run: x13_x13_swin_torchv2
+    Training_Data: built-in synthetic world, closed-loop expert routes (towns of no evaluation route set), 1 epoch
+  Results:
+  - Task: End-to-end driving
+    Dataset: built-in synthetic world, configs/routes/synth_short.xml
+    Metrics:
+      DS: null
+      RC: null
+      IP: null
+      VRAM: null
+      Test_Total_Metric: null
+      FPS: null

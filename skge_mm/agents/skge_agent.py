@@ -90,6 +90,8 @@ class SKGEAgent(AutonomousAgent):
         self.route_planner: Optional[RoutePlanner] = None
         self.step = -1
         self.control_metadata: Dict[str, Any] = {}
+        #: (prediction, packed sample) of the last model call, or None
+        self.last_prediction: Optional[tuple] = None
         self.camera_sizes = camera_sizes(self.sensors())
         self.emergency_stops = 0
         self.emergency_reasons: Counter = Counter()
@@ -196,6 +198,7 @@ class SKGEAgent(AutonomousAgent):
                                         road_option_value(next_cmd),
                                         self.step)
             pred = self.predict(sample)
+            self.last_prediction = (pred, sample)
             check_prediction(pred)
             fused = self.control(pred, frame.speed)
         except (SensorInputError, CarlaDataError) as err:

@@ -14,6 +14,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
+from .contacts import footprints_overlap
 from .geometry import Polyline
 from .gnss import world_to_measurement
 from .traffic import GREEN, PEDESTRIAN, VEHICLE
@@ -151,20 +152,40 @@ class Expert:
         out = dict(vehicle=False, walker=False, red_light=False,
                    stop_sign=False)
         reach = max(9.0, 1.5 * speed + 6.0)
-        for pos, _, _, tag in self.world.traffic.actors():
+        physics = getattr(self.world, 'physics', False)
+        # TF's tests along the ego's heading; with the closed-loop physics
+        # not in junctions, where the heading sweeps across sidewalks while
+        # turning (the route tests below cover the junction)
+        rays = not (physics and self.world.traffic.in_junction(ego.xy))
+        # ... and for walkers from the ego's front (one beside the ego
+        # cannot be driven into: it waits, and it is not in the way)
+        walker_from = ego.half[0] if physics else 0.5
+        for pos, _, _, tag in self.world.traffic.actors() if rays else ():
             rel = pos - ego.xy
             ahead, lateral = rel @ fwd, abs(rel @ right)
             if tag == VEHICLE and 0.5 < ahead < reach and lateral < 2.2:
                 out['vehicle'] = True
-            if tag == PEDESTRIAN and 0.5 < ahead < reach + 2 and \
+            if tag == PEDESTRIAN and walker_from < ahead < reach + 2 and \
                     lateral < 2.8:
                 out['walker'] = True
-        if getattr(self.world, 'physics', False):
+        approach = self.world.map.approach_ahead(ego.xy, ego.yaw)
+        if physics:
             corridor = self.route_hazards(speed, reach)
             out['vehicle'] |= corridor['vehicle'] or \
-                self.crossing_vehicle(fwd, speed)
+                self.crossing_vehicle(fwd, speed) or \
+                self.conflicting_vehicle(speed)
             out['walker'] |= corridor['walker']
-        approach = self.world.map.approach_ahead(ego.xy, ego.yaw)
+            if approach is not None and approach.control == 'light':
+                dist = (approach.stop_point - ego.xy) @ fwd - ego.half[0]
+                if -0.5 < dist < max(2.0, speed ** 2 / 12.0 + 1.5):
+                    walker, vehicle = self.exit_blocked(dist)
+                    out['walker'] |= walker
+                    out['vehicle'] |= vehicle
+        if physics:  # a stop sign cleared is cleared for this pass only
+            ahead = None if approach is None else (approach.node,
+                                                   approach.direction)
+            self.cleared_stops = {k for k in self.cleared_stops
+                                  if k == ahead}
         if approach is not None:
             dist = (approach.stop_point - ego.xy) @ fwd - ego.half[0]
             state = self.world.traffic.state(approach)
@@ -212,7 +233,8 @@ class Expert:
                 break
         for walker in world.traffic.walkers:
             pos, heading = walker.pose()
-            moving = not walker.hold and walker.wait <= 0
+            moving = not walker.hold and walker.wait <= 0 and \
+                not _yielding(world, walker)
             step = np.array([np.cos(heading), np.sin(heading)]) * (
                 walker.cruise if moving else 0.0)
             for t in (0.0, 0.5, 1.0, 1.5):
@@ -242,10 +264,93 @@ class Expert:
                 return True
         return False
 
+    def exit_blocked(self, dist: float) -> Tuple[bool, bool]:
+        """(walker, vehicle): whether the ego, its front ``dist`` metres
+        before a signalised stop line, could have to stop before its whole
+        body has passed the line (where a light turning red would count as
+        run): a walker within 2.5 m of the route over the next
+        2 · half length + 5 m past the line, now or in its next 3.5 s
+        (walking on, or setting off when its wait is over, unless it
+        stepped back from the ego lately), or a (nearly)
+        standing vehicle within 2.5 m of it. The ego then waits before the
+        line (closed-loop physics)."""
+        world, ego = self.world, self.world.ego
+        route = world.route
+        s_line = world.route_s + dist + ego.half[0]
+        lo = int(np.searchsorted(route.s, s_line - 1.0))
+        hi = int(np.searchsorted(route.s, s_line + 2 * ego.half[0] + 5.0))
+        span = route.points[lo:hi + 1]
+        if len(span) == 0:
+            return False, False
+        walker = vehicle = False
+        times = np.arange(0.0, 3.75, 0.25)
+        for w in world.traffic.walkers:
+            pos, heading = w.pose()
+            step = np.array([np.cos(heading), np.sin(heading)]) * (
+                0.0 if w.hold or _yielding(world, w) else w.cruise)
+            # a standing walker sets off when its wait is over
+            walked = np.clip(times - max(w.wait, 0.0), 0.0, None)
+            future = pos + np.outer(walked, step)
+            gaps = np.hypot(*(future[:, None] - span[None]).transpose(
+                2, 0, 1))
+            if gaps.min() < 2.5:
+                walker = True
+                break
+        for car in world.traffic.vehicles:
+            if car.speed < 1.0 and np.min(np.hypot(
+                    *(span - car.pose()[0]).T)) < 2.5:
+                vehicle = True
+                break
+        return walker, vehicle
+
+    def conflicting_vehicle(self, speed: float) -> bool:
+        """A vehicle whose box, moved along its own path at its speed,
+        meets the ego's box (grown 0.5 m long, 0.3 m wide) moved along the
+        route at max(speed, 3 m/s) within the next 2.5 s (0.25 s steps):
+        turning and crossing traffic in junctions (closed-loop physics).
+        Vehicles behind the ego going its way are left to keep clear."""
+        world, ego = self.world, self.world.ego
+        fwd = np.array([np.cos(ego.yaw), np.sin(ego.yaw)])
+        times = np.arange(0.0, 2.75, 0.25)
+        ego_speed = max(speed, 3.0)
+        cars = []
+        for car in world.traffic.vehicles:
+            pos, heading = car.pose()
+            if np.hypot(*(pos - ego.xy)) > 30.0:
+                continue
+            d = np.array([np.cos(heading), np.sin(heading)])
+            if (pos - ego.xy) @ fwd < 0 and d @ fwd > 0.5:
+                continue
+            cars.append(car)
+        if not cars:
+            return False
+        ego_poses = [(ego.xy, ego.yaw)] + [
+            world.route.at(world.route_s + ego_speed * t) for t in times[1:]]
+        half = (ego.half[0] + 0.5, ego.half[1] + 0.3)
+        for car in cars:
+            for t, (xy, yaw) in zip(times, ego_poses):
+                pos, heading = car.path.at(car.s + car.speed * t)
+                if footprints_overlap(xy, yaw, half, pos[None],
+                                      np.array([heading]),
+                                      np.array([car.half[:2]]))[0]:
+                    return True
+        return False
+
     def affecting(self) -> Optional[object]:
         """The approach (light / stop) the ego is driving towards."""
         ego = self.world.ego
         return self.world.map.approach_ahead(ego.xy, ego.yaw)
+
+
+#: seconds after stepping back from the ego that a walker is taken to
+#: stand (it waits for the ego to pass)
+YIELD_S = 5.0
+
+
+def _yielding(world, walker) -> bool:
+    """Whether ``walker`` stepped back from the ego in the last
+    :data:`YIELD_S` seconds (then its motion is not extrapolated)."""
+    return world.traffic.time - walker.yielded_at < YIELD_S
 
 
 def _segments_cross(a0, a1, b0, b1) -> bool:

@@ -4,6 +4,7 @@ from typing import List, Optional
 
 import numpy as np
 
+from .contacts import footprints_overlap
 from .geometry import BoxSet, Polyline
 from .road_map import Approach, RoadMap
 
@@ -18,6 +19,10 @@ VEHICLE_TYPE = 'vehicle.synth.sedan'
 #: a vehicle that waited this long (s) for the ego alone leaves the world
 #: (closed-loop physics: breaks ego / traffic deadlocks at junctions)
 EGO_DEADLOCK_S = 4.0
+#: closed-loop physics: a vehicle keeps its box, grown by this much (m)
+#: on every side, out of the ego's box over its stopping distance plus
+#: :data:`EGO_CLEARANCE` along its own path
+EGO_MARGIN, EGO_CLEARANCE = 0.3, 1.0
 
 
 def light_state(approach: Approach, t: float, offset: float) -> int:
@@ -49,7 +54,8 @@ class Mover:
         actors). forced_speed: a scenario's speed cap (m/s) or None.
         max_decel: braking limit (m/s²). ignore_lights: runs red lights.
         despawn: removed when it reaches the end of its path. ego_wait:
-        seconds it has waited for the ego alone.
+        seconds it has waited for the ego alone. yielded_at: traffic time
+        (s) a walker last stepped back from the ego.
     """
     path: Polyline
     s: float
@@ -69,6 +75,7 @@ class Mover:
     ignore_lights: bool = False
     despawn: bool = False
     ego_wait: float = 0.0
+    yielded_at: float = -np.inf
 
     def pose(self):
         pos, heading = self.path.at(self.s)
@@ -96,6 +103,7 @@ class Traffic:
                         for node in road_map.nodes()}
         self.time = 0.0
         self.ego_slots = 0
+        self.ego_box: Optional[tuple] = None
         self.vehicles: List[Mover] = []
         for _ in range(num_vehicles):
             path = road_map.random_route(rng, 600.0)
@@ -162,11 +170,13 @@ class Traffic:
         Vehicles stop for whatever is ahead in their lane: other movers,
         the ego (``ego_xy`` and any extra ``ego_points`` [K, 2] of its
         body) and the static obstacles in :attr:`static_points`. With
-        ``ego_box`` = (xy, yaw, half) walkers wait rather than step into
-        the ego.
+        ``ego_box`` = (xy, yaw, half) (closed-loop physics) vehicles also
+        stop before their path meets the ego's box, leave at the end of
+        their path, and walkers wait rather than step into the ego.
         """
         self.time += dt
         self.dt = dt
+        self.ego_box = ego_box
         extra = [ego_xy] if ego_points is None else [ego_xy, *ego_points]
         self.ego_slots = 0 if ego_points is None else len(extra)
         others = np.concatenate([np.array(
@@ -182,8 +192,12 @@ class Traffic:
             accel = np.clip(target - car.speed, -car.max_decel * dt, 2.5 * dt)
             car.speed = max(car.speed + accel, 0.0)
             car.s = min(car.s + car.speed * dt, car.path.length)
+        # with the closed-loop physics every vehicle leaves at the end of
+        # its path (else it would stand there, maybe in a junction)
+        leaves = ego_box is not None
         self.vehicles = [car for car in self.vehicles
-                         if not (car.despawn and car.s >= car.path.length)
+                         if not ((car.despawn or leaves) and
+                                 car.s >= car.path.length)
                          and car.ego_wait < EGO_DEADLOCK_S]
         for walker in self.walkers:
             if walker.hold:
@@ -194,6 +208,7 @@ class Traffic:
             if ego_box is not None and \
                     self._walks_into(walker, dt, ego_box):
                 walker.direction *= -1  # steps back from the ego
+                walker.yielded_at = self.time
                 continue
             walker.s += walker.direction * walker.cruise * dt
             if walker.s <= 0 or walker.s >= walker.path.length:
@@ -204,7 +219,7 @@ class Traffic:
                 else:
                     walker.hold = True
 
-    def _in_junction(self, pos: np.ndarray) -> bool:
+    def in_junction(self, pos: np.ndarray) -> bool:
         m = self.map
         near = np.round(pos / m.spacing) * m.spacing
         return bool(np.all(np.abs(pos - near) <= m.junction_half))
@@ -222,6 +237,24 @@ class Traffic:
         return (abs(rel[0] * c + rel[1] * s) < half[0] + 0.55 and
                 abs(-rel[0] * s + rel[1] * c) < half[1] + 0.55)
 
+    def _path_hits_ego(self, car: Mover) -> bool:
+        """Whether the car's box (grown by :data:`EGO_MARGIN`), moved along
+        its own path over its stopping distance plus
+        :data:`EGO_CLEARANCE` (0.5 m steps), overlaps the ego's box: the
+        vehicle then stops, wherever it is (lane, junction, turning)."""
+        xy, yaw, half = self.ego_box
+        pos = car.pose()[0]
+        if np.hypot(*(pos - xy)) > 25.0:
+            return False
+        stop = car.speed ** 2 / (2 * car.max_decel) + car.speed * self.dt
+        ahead = np.arange(0.0, stop + EGO_CLEARANCE + 0.5, 0.5)
+        s = np.clip(car.s + ahead, 0.0, car.path.length)
+        pts, heads = zip(*(car.path.at(float(v)) for v in s))
+        halves = np.tile(np.asarray(car.half[:2]) + EGO_MARGIN,
+                         (len(s), 1))
+        return bool(footprints_overlap(xy, yaw, half, np.array(pts),
+                                       np.array(heads), halves).any())
+
     def _car_may_go(self, car: Mover, idx: int, others) -> bool:
         pos, heading = car.pose()
         fwd = np.array([np.cos(heading), np.sin(heading)])
@@ -230,13 +263,12 @@ class Traffic:
         ahead, lateral = rel @ fwd, np.abs(rel @ right)
         blocked = (ahead > 0.5) & (ahead < 9.0) & (lateral < 2.0)
         blocked[idx] = False  # itself
-        if self.ego_slots and self._in_junction(pos):
-            ego = slice(len(self.vehicles) + len(self.walkers),
-                        len(self.vehicles) + len(self.walkers) +
-                        self.ego_slots)
-            blocked[ego] &= ahead[ego] < 5.0
         if self.ego_slots:
             n = len(blocked) - len(self.static_points)
+            if self.in_junction(pos):  # the path test below decides
+                blocked[n - self.ego_slots:n] = False
+            if self.ego_box is not None and self._path_hits_ego(car):
+                blocked[n - self.ego_slots] = True
             ego_only = blocked[n - self.ego_slots:n].any() and not \
                 np.delete(blocked, np.s_[n - self.ego_slots:n]).any()
             car.ego_wait = car.ego_wait + self.dt if ego_only else 0.0

@@ -30,8 +30,17 @@ _SHORT = dict(COLLISION_STATIC='layout collision',
 
 
 def _text(img, text, org, scale=0.45, colour=(255, 255, 255)):
-    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0),
-                3, cv2.LINE_AA)
+    """``text`` with a 1-pixel black outline. The outline is the same
+    1-pixel-thick string drawn at the 8 neighbouring offsets: OpenCV
+    advances each glyph by the stroke thickness, so a thicker outline
+    string would run wider than the text and look doubled."""
+    x, y = org
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            if dx or dy:
+                cv2.putText(img, text, (x + dx, y + dy),
+                            cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 1,
+                            cv2.LINE_AA)
     cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, colour, 1,
                 cv2.LINE_AA)
 
@@ -53,14 +62,13 @@ class RouteRecorder:
     def start(self, world, route, agent) -> None:
         os.makedirs(osp.dirname(osp.abspath(self.stem)), exist_ok=True)
         self.world, self.route = world, route
-        self.pred = None
-        predict = getattr(agent, 'predict', None)
-        if callable(predict):  # keep the model agent's last prediction
-            def keep(sample, _predict=predict):
-                self.pred = (_predict(sample), sample)
-                return self.pred[0]
-            agent.predict = keep
         self.agent = agent
+
+    @property
+    def pred(self):
+        """The model agent's (prediction, sample) of this tick (its
+        ``last_prediction``), or None (baseline agents)."""
+        return getattr(self.agent, 'last_prediction', None)
 
     def _new_events(self, criteria, time: float) -> None:
         events = [e for e in criteria.events()

@@ -196,6 +196,9 @@ def run_route(spec: RouteSpec, index: int, agent_factory: Callable,
             break
     bar.close()
     criteria.terminate(world)
+    # the agent's fail-safe braking ticks (SKGEAgent.emergency_stops)
+    stops = int(getattr(agent, 'emergency_stops', 0))
+    reasons = dict(getattr(agent, 'emergency_reasons', {}))
     try:
         agent.destroy()
     except Exception:  # a failing destroy does not lose the record
@@ -204,6 +207,8 @@ def run_route(spec: RouteSpec, index: int, agent_factory: Callable,
     record = S.route_record(spec.name, index, events, criteria.timed_out,
                             route_length, round(game_time, 6),
                             time.perf_counter() - t0, failure)
+    record['meta']['emergency_stops'] = stops
+    record['meta']['emergency_stop_reasons'] = reasons
     result = RouteResult(record, events, np.array(path), ticks, world_s,
                          agent_s)
     if recorder is not None:
@@ -332,7 +337,12 @@ def _sensor_types(settings: RunSettings) -> List[str]:
 
 # -- summary -------------------------------------------------------------
 
-def _mean_std(values: Sequence[float]) -> Dict[str, float]:
+def _mean_std(values: Sequence[Optional[float]]) -> Optional[Dict]:
+    """Mean and sample std of the defined values (None: not defined, e.g.
+    a rate per km of a run that drove no distance); None if none is."""
+    values = [v for v in values if v is not None]
+    if not values:
+        return None
     arr = np.asarray(values, np.float64)
     std = float(arr.std(ddof=1)) if len(arr) > 1 else 0.0
     return dict(mean=float(arr.mean()) if len(arr) else 0.0, std=std)
@@ -340,10 +350,18 @@ def _mean_std(values: Sequence[float]) -> Dict[str, float]:
 
 def summarise(files: Dict[int, str], num_routes: int,
               repetitions: int) -> Dict:
-    """Mean ± sample std over seeds × repetitions of DS, RC, IP and the
-    pooled infractions per km (Σ count / Σ RC/100·L/1000 of a run-rep).
+    """Mean ± sample std over seeds × repetitions of DS, RC, IP, the
+    infractions per km driven and the agent's emergency-stop ticks (its
+    fail-safe braking on bad input or output, ``meta.emergency_stops`` of
+    each route record).
 
-    Missing routes count 0 in DS, RC and IP (as the leaderboard's).
+    Missing routes count 0 in DS, RC and IP (as the leaderboard's). A
+    run's infractions per km are pooled over its routes: Σ count / Σ
+    km driven, a route having driven RC/100 · ``meta.route_length`` / 1000
+    km (the leaderboard's distance, without its 0.001 km floor). A run
+    that drove no distance (every RC 0) has no rate (None, ``n/a`` in the
+    table) and is left out of the rates' mean ± std. The results files'
+    ``global_record`` keeps the leaderboard's own per-route formula.
     """
     import json
     per_run = []
@@ -355,18 +373,19 @@ def summarise(files: Dict[int, str], num_routes: int,
             ds = sum(r['scores']['score_composed'] for r in recs) / num_routes
             rc = sum(r['scores']['score_route'] for r in recs) / num_routes
             ip = sum(r['scores']['score_penalty'] for r in recs) / num_routes
-            km = max(sum(r['scores']['score_route'] / 100 *
-                         r['meta']['route_length'] / 1000 for r in recs),
-                     0.001)
+            km = sum(r['scores']['score_route'] / 100 *
+                     r['meta']['route_length'] / 1000 for r in recs)
             per_km = {k: sum(len(r['infractions'][k]) for r in recs) / km
-                      for k in S.INFRACTION_KEYS}
+                      if km > 0 else None for k in S.INFRACTION_KEYS}
+            stops = sum(r['meta'].get('emergency_stops', 0) for r in recs)
             per_run.append(dict(seed=seed, repetition=rep, DS=ds, RC=rc,
                                 IP=ip, km_driven=km, per_km=per_km,
+                                emergency_stops=stops,
                                 completed=sum(r['status'] == 'Completed'
                                               for r in recs)))
     out = dict(runs=per_run, num_routes=num_routes,
                repetitions=repetitions, seeds=sorted(files))
-    for key in ('DS', 'RC', 'IP'):
+    for key in ('DS', 'RC', 'IP', 'emergency_stops'):
         out[key] = _mean_std([r[key] for r in per_run])
     out['per_km'] = {k: _mean_std([r['per_km'][k] for r in per_run])
                      for k in S.INFRACTION_KEYS}
@@ -376,16 +395,20 @@ def summarise(files: Dict[int, str], num_routes: int,
 def summary_table(summary: Dict, label: str = '') -> str:
     """A markdown table of a summary."""
     def ms(d, fmt='{:.2f}'):
+        if d is None:  # no run drove any distance
+            return 'n/a'
         return f"{fmt.format(d['mean'])} ± {fmt.format(d['std'])}"
     short = dict(collisions_pedestrian='ped', collisions_vehicle='veh',
                  collisions_layout='layout', red_light='red',
                  stop_infraction='stop', outside_route_lanes='off-lane',
                  route_dev='dev', route_timeout='timeout',
                  vehicle_blocked='blocked')
-    head = ['run', 'DS', 'RC', 'IP'] + [f'{v}/km' for v in short.values()]
+    head = ['run', 'DS', 'RC', 'IP'] + [f'{v}/km' for v in short.values()
+                                        ] + ['e-stops']
     row = [label or '-', ms(summary['DS']), ms(summary['RC']),
            ms(summary['IP'], '{:.3f}')] + [
-               ms(summary['per_km'][k]) for k in short]
+               ms(summary['per_km'][k]) for k in short] + [
+                   ms(summary.get('emergency_stops'), '{:.1f}')]
     lines = ['| ' + ' | '.join(head) + ' |',
              '|' + '---|' * len(head), '| ' + ' | '.join(row) + ' |']
     return '\n'.join(lines)
