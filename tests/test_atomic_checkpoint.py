@@ -4,6 +4,7 @@ import contextlib
 import errno
 import importlib.util
 import io
+import logging
 import os
 import shutil
 import subprocess
@@ -183,6 +184,14 @@ def _train_tool():
 _STREAMS = []  # kept open for the mmengine loggers that hold them
 
 
+def _log_text(runner) -> str:
+    """What the runner's logger wrote to its log file(s)."""
+    files = [h.baseFilename for h in runner.logger.handlers
+             if isinstance(h, logging.FileHandler)]
+    assert files, 'the runner logs to no file'
+    return ''.join(open(f).read() for f in files)
+
+
 def _train(work, *extra):
     """tools/train.py in this process: ``(exit status or Runner, stderr)``."""
     Visualizer._instance_dict.pop('visualizer', None)
@@ -216,7 +225,7 @@ def test_stale_lock_is_taken_over_and_released(tmp_path):
     runner, _ = _train(work, '--cfg-options', 'train_cfg.max_epochs=1')
     assert runner.epoch == 1
     assert not (work / LOCK_FILE).exists()
-    log = next(work.glob('*/*.log')).read_text()
+    log = _log_text(runner)
     assert 'took over the stale lock' in log
 
 
@@ -228,7 +237,7 @@ def test_train_resume_says_which_checkpoint(tmp_path):
     runner, _ = _train(work, '--resume', '--cfg-options',
                        'train_cfg.max_epochs=3')
     assert runner.epoch == 3 and runner.iter == 24
-    log = sorted(work.glob('*/*.log'))[-1].read_text()
+    log = _log_text(runner)
     assert ('resuming from the newest loadable checkpoint epoch_1.pth '
             'instead of the latest: epoch_2.pth: truncated') in log
     for path in work.glob('*.pth'):
