@@ -336,6 +336,7 @@ def _error_line(capsys) -> str:
     return errors[0]
 
 
+@pytest.mark.slow
 def test_tool_refuses_a_mismatched_checkpoint(tmp_path, capsys):
     cfg = Config.fromfile(str(X13_CONFIG))
     init_default_scope('mmseg')
@@ -389,6 +390,7 @@ def test_tool_names_a_missing_file(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ['text.pth']
 
 
+@pytest.mark.slow
 def test_tool_names_a_split_without_frames(tmp_path, capsys):
     config = tmp_path / 'empty_val.py'
     config.write_text(

@@ -30,6 +30,7 @@ def _true_ego_frame(poses: np.ndarray, frame: int, k: int) -> np.ndarray:
     return np.array([d @ right, -(d @ fwd)])
 
 
+@pytest.mark.slow
 def test_dataset_waypoints_equal_true_future_positions(tmp_path):
     routes = make_synthetic_dataset(str(tmp_path), num_routes=1,
                                     frames_per_route=14, seed=3,
@@ -52,6 +53,7 @@ def test_dataset_waypoints_equal_true_future_positions(tmp_path):
     assert moved > 1.0  # the ego really drove
 
 
+@pytest.mark.slow
 def test_synthetic_dataset_generates_when_missing(tmp_path):
     root = tmp_path / 'synthetic'
     dataset = DATASETS.build(dict(

@@ -66,6 +66,7 @@ def test_window8_every_stage_agrees(in_channels):
         torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-4)
 
 
+@pytest.mark.slow
 def test_window8_agrees_through_a_shared_skip_neck():
     torch.manual_seed(3)
     neck = MODELS.build(dict(type='StageSkipNeck',
@@ -76,6 +77,7 @@ def test_window8_agrees_through_a_shared_skip_neck():
         torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-4)
 
 
+@pytest.mark.slow
 def test_window7_at_256_disagrees_as_documented():
     _, _, diffs = stage_outputs(7)
     for stage, (diff, pinned) in enumerate(zip(diffs, WINDOW7_DIFFS), 1):
