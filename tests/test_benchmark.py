@@ -32,7 +32,7 @@ RESULT_KEYS = {
 
 
 @pytest.fixture(scope='module')
-def cli_run():
+def cli_run():  # the tests using it are slow (a child process measures)
     """One tiny run of the tool: x13, 1 thread, warm-up 1, repeats 2,
     --json, a reference row. The measurement itself runs in a child
     process (the tool's isolation), so its memory peak is its own."""
@@ -63,6 +63,7 @@ def test_cli_json_has_the_expected_keys(cli_run):
     assert result['fps'] == pytest.approx(1e3 / result['total_ms'])
 
 
+@pytest.mark.slow
 def test_cli_stages_sum_to_about_the_total(cli_run):
     result = cli_run[0]['results'][0]
     stages = result['stages_ms']
@@ -76,6 +77,7 @@ def test_cli_stages_sum_to_about_the_total(cli_run):
     assert 0.5 < result['total_ms'] / profiled < 2.0
 
 
+@pytest.mark.slow
 def test_cli_memory_holds_at_least_the_weights(cli_run):
     result = cli_run[0]['results'][0]
     assert result['mem_kind'] == 'cpu_peak_rss_delta'
@@ -83,6 +85,7 @@ def test_cli_memory_holds_at_least_the_weights(cli_run):
     assert result['peak_mem_mb'] > weights_mib
 
 
+@pytest.mark.slow
 def test_cli_prints_the_table_on_stderr(cli_run):
     table = cli_run[1]
     for header in ('total ms', 'IQR ms', 'FPS', 'enc A', 'seg dec', 'SDC',
