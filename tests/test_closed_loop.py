@@ -357,6 +357,14 @@ def test_cli_results_round_trip_and_bad_routes(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith(f'error: {off}: route 7: keypoint') and \
         'not on a lane' in err
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('')
+    assert closed_loop.main(['--routes', path, '--agent', 'expert',
+                             '--out', str(blocker / 'out'),
+                             '--no-progress']) == 2  # before any driving
+    err = capsys.readouterr().err.strip()
+    assert err == (f'error: --out {blocker / "out"}: cannot create it: '
+                   f'{blocker} is not a folder')
 
 
 def test_same_seed_same_record():

@@ -27,6 +27,7 @@ from skge_mm.evaluation.closed_loop import (AGENT_NAMES, RouteFileError,
                                             RunSettings, evaluate, load_routes,
                                             summarise, summary_table,
                                             write_json_atomic)
+from skge_mm.utils import cli
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
@@ -60,6 +61,7 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+@cli.tool_main(return_code=True)
 def main(argv: Optional[List[str]] = None) -> int:
     args = parse_args(argv)
     agent = args.agent or ('model' if args.config else 'expert')
@@ -82,6 +84,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         print('eval_closed_loop.py: error: --repetitions and --workers must '
               'be >= 1', file=sys.stderr)
         return 2
+    cli.check_output_dir(args.out, '--out')  # before any route is driven
     try:
         specs = load_routes(args.routes)
     except RouteFileError as err:
