@@ -11,11 +11,10 @@ rules are those of its results JSON (docs/evaluation.md#results-files);
 every write is atomic (temporary file, fsync, rename).
 """
 import json
-import os
 import os.path as osp
-import tempfile
 from typing import Dict, List, Optional, Sequence
 
+from skge_mm.engine.plain_checkpoint import atomic_write_bytes
 from . import criteria as C
 
 PENALTY_COLLISION_PEDESTRIAN = 0.50
@@ -172,29 +171,10 @@ def default_results() -> Dict:
 
 
 def write_json_atomic(path: str, data: Dict) -> None:
-    """Write JSON (indent 4, sorted keys) via tmp file + fsync + rename."""
-    folder = osp.dirname(osp.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix='.' + osp.basename(path) + '.',
-                               dir=folder)
-    try:
-        with os.fdopen(fd, 'w') as f:
-            json.dump(data, f, indent=4, sort_keys=True)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if osp.exists(tmp):
-            os.unlink(tmp)
-        raise
-    try:  # make the rename itself durable
-        dir_fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    except OSError:
-        pass
+    """Write JSON (indent 4, sorted keys) via tmp file + fsync + rename
+    (the checkpoints' ``atomic_write_bytes``)."""
+    atomic_write_bytes(
+        json.dumps(data, indent=4, sort_keys=True).encode(), path)
 
 
 class ResultsFile:
