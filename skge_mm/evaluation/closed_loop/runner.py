@@ -12,6 +12,7 @@ per seed, writes one leaderboard-1.0 results file per seed after every
 route, resumes at the next route, and can run routes in worker processes
 (docs/evaluation.md#closed-loop).
 """
+import logging
 import math
 import os
 import os.path as osp
@@ -23,6 +24,7 @@ from types import SimpleNamespace
 from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
+from mmengine.logging import print_log
 from tqdm import tqdm
 
 from ...agents.route_planner import RoadOption
@@ -105,6 +107,11 @@ def _control_values(control):
     return tuple(values)
 
 
+def _warn(message: str) -> None:
+    """A route-level failure, on the current mmengine logger."""
+    print_log(message, logger='current', level=logging.WARNING)
+
+
 def run_route(spec: RouteSpec, index: int, agent_factory: Callable,
               seed: int = 0, repetition: int = 0,
               route: Optional[Polyline] = None, recorder=None,
@@ -139,7 +146,7 @@ def run_route(spec: RouteSpec, index: int, agent_factory: Callable,
         agent = agent_factory()
         sensors = agent.sensors()
     except Exception as err:  # the leaderboard: "couldn't be set up"
-        print(f'\nagent set-up failed on {spec.name}: {err!r}')
+        _warn(f'agent set-up failed on {spec.name}: {err!r}')
         record = S.route_record(spec.name, index, None, False, route_length,
                                 0.0, time.perf_counter() - t0,
                                 S.AGENT_SETUP_FAILED)
@@ -147,7 +154,7 @@ def run_route(spec: RouteSpec, index: int, agent_factory: Callable,
     try:
         rig = SensorRig(sensors)
     except SensorSetupError as err:
-        print(f'\ninvalid sensors on {spec.name}: {err}')
+        _warn(f'invalid sensors on {spec.name}: {err}')
         record = S.route_record(spec.name, index, None, False, route_length,
                                 0.0, time.perf_counter() - t0,
                                 S.SENSORS_INVALID)
@@ -175,7 +182,7 @@ def run_route(spec: RouteSpec, index: int, agent_factory: Callable,
             control = agent.run_step(input_data, game_time)
             steer, throttle, brake = _control_values(control)
         except (AgentCrashed, Exception) as err:
-            print(f'\n{spec.name}: the agent crashed at tick {ticks}: '
+            _warn(f'{spec.name}: the agent crashed at tick {ticks}: '
                   f'{err!r}')
             failure = S.AGENT_CRASHED
             agent_s += time.perf_counter() - ta
