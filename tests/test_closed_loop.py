@@ -470,3 +470,38 @@ def test_route_record_and_summary_count_emergency_stops(tmp_path):
     assert summary['runs'][0]['emergency_stops'] == 10
     assert summary['emergency_stops']['mean'] == 10
     assert R.summary_table(summary).rstrip().endswith('| 10.0 ± 0.0 |')
+
+
+def test_an_obstacle_counts_on_every_pass_of_the_route():
+    """A route that drives the same lane twice meets an ObstacleInLane
+    twice: the expert must know both passes (else it hits it the second
+    time)."""
+    from skge_mm.datasets.synthetic.geometry import Polyline
+    from skge_mm.datasets.synthetic.scenarios import _passes
+    square = np.array([[0, 0], [20, 0], [20, 20], [0, 20], [0, 0],
+                       [20, 0], [20, 5]], float)
+    route = Polyline(square).resample(1.0)
+    assert _passes(route, np.array([10.0, 0.0])) == pytest.approx(
+        [10.0, 90.0])
+    assert _passes(route, np.array([10.0, 10.0])) == []
+
+
+def test_leading_vehicle_leaves_before_an_obstacle_in_its_lane():
+    """LeadingVehicleBrake's vehicle leaves the world 8 m before an
+    obstacle on its path (traffic does not steer round obstacles) and at
+    most 40 m after its braking point."""
+    worlds = []
+    spec = _straight_spec(scenarios=[
+        ScenarioSpec('LeadingVehicleBrake', 5.0, dict(brake_after=5.0)),
+        ScenarioSpec('ObstacleInLane', 35.0)])
+    _run(spec, BrakeAgent(), setup=worlds.append, max_ticks=2)
+    lead = worlds[0].scenarios[0].car
+    assert not lead.hold and lead.despawn
+    assert lead.path.length == pytest.approx(35.0 - 0.5 - 8.0 - 5.0,
+                                             abs=1.0)
+    spec = _straight_spec(scenarios=[
+        ScenarioSpec('LeadingVehicleBrake', 2.0, dict(brake_after=1.0))])
+    _run(spec, BrakeAgent(), setup=worlds.append, max_ticks=2)
+    length = worlds[1].route.length  # the path ends with the route
+    assert worlds[1].scenarios[0].car.path.length == pytest.approx(
+        min(2.0 + 1.0 + 40.0, length) - 2.0, abs=1.0)

@@ -106,6 +106,7 @@ class Expert:
         self.turn_controller = PIDController(1.25, 0.75, 0.3, n=40)
         self.speed_controller = PIDController(5.0, 0.5, 1.0, n=40)
         self.cleared_stops: set = set()
+        self._lights: List = []  # see lights_on_path
         self.route_end = dense.points[-1]
 
     def run_step(self, gps: np.ndarray, theta: float,
@@ -173,7 +174,8 @@ class Expert:
             corridor = self.route_hazards(speed, reach)
             out['vehicle'] |= corridor['vehicle'] or \
                 self.crossing_vehicle(fwd, speed) or \
-                self.conflicting_vehicle(speed)
+                self.conflicting_vehicle(speed) or \
+                self.imminent_contact(fwd, speed)
             out['walker'] |= corridor['walker']
             if approach is not None and approach.control == 'light':
                 dist = (approach.stop_point - ego.xy) @ fwd - ego.half[0]
@@ -186,11 +188,19 @@ class Expert:
                                                    approach.direction)
             self.cleared_stops = {k for k in self.cleared_stops
                                   if k == ahead}
+        lights = self.lights_on_path(approach, fwd) if physics else [
+            approach] if approach is not None else []
+        for light in lights:
+            dist = (light.stop_point - ego.xy) @ fwd - ego.half[0]
+            state = self.world.traffic.state(light)
+            # closed-loop physics: an ego standing or creeping with its
+            # body still on the line waits for green there (its tail
+            # crossing the line on red counts as running the light)
+            lo = -tail_clear(ego) if physics and speed < 1.0 else -0.5
+            if state is not None and state != GREEN and lo < dist < 8.0:
+                out['red_light'] = True
         if approach is not None:
             dist = (approach.stop_point - ego.xy) @ fwd - ego.half[0]
-            state = self.world.traffic.state(approach)
-            if state is not None and state != GREEN and -0.5 < dist < 8.0:
-                out['red_light'] = True
             key = (approach.node, approach.direction)
             if approach.control == 'stop' and key not in self.cleared_stops \
                     and -0.5 < dist < 4.0:
@@ -199,6 +209,22 @@ class Expert:
                 else:
                     out['stop_sign'] = True
         return out
+
+    def lights_on_path(self, approach, fwd: np.ndarray) -> List:
+        """Signalised approaches whose stop line is ahead of the ego
+        (``approach``, the one :meth:`affecting` finds) or still under its
+        body: less than :func:`tail_clear` behind its front, with the ego
+        heading within 30 degrees of the lane (closed-loop physics)."""
+        ego = self.world.ego
+        lights = [a for a in self._lights
+                  if (a.stop_point - ego.xy) @ fwd - ego.half[0] >
+                  -tail_clear(ego) and
+                  np.dot(a.direction, fwd) > np.cos(np.radians(30.0))]
+        if approach is not None and approach.control == 'light' and \
+                not any(a is approach for a in lights):
+            lights.append(approach)
+        self._lights = lights
+        return lights
 
     def bypass(self, near: np.ndarray) -> Tuple[np.ndarray, bool]:
         """While passing an obstacle in the ego's lane (closed-loop
@@ -336,10 +362,39 @@ class Expert:
                     return True
         return False
 
+    def imminent_contact(self, fwd: np.ndarray, speed: float) -> bool:
+        """A vehicle that the ego's box (grown 0.2 m wide), moved straight
+        along its current heading ``fwd`` over its braking distance + 1 m
+        (0.25 m steps), would touch (closed-loop physics). This catches
+        what the route-based tests miss: the ego's own swing off the route,
+        e.g. a tight right turn (sharper than the ego's turning circle)
+        swinging wide into a car waiting at the opposite stop line."""
+        world, ego = self.world, self.world.ego
+        cars = [car for car in world.traffic.vehicles
+                if np.hypot(*(car.pose()[0] - ego.xy)) < 12.0]
+        if not cars:
+            return False
+        reach = 1.0 + speed ** 2 / 16.0 + 0.25 * speed
+        steps = np.arange(0.25, reach + 0.25, 0.25)
+        half = (ego.half[0], ego.half[1] + 0.2)
+        poses = [car.pose() for car in cars]
+        pos = np.array([p for p, _ in poses])
+        heads = np.array([h for _, h in poses])
+        halves = np.array([car.half[:2] for car in cars])
+        return any(footprints_overlap(ego.xy + fwd * d, ego.yaw, half, pos,
+                                      heads, halves).any() for d in steps)
+
     def affecting(self) -> Optional[object]:
         """The approach (light / stop) the ego is driving towards."""
         ego = self.world.ego
         return self.world.map.approach_ahead(ego.xy, ego.yaw)
+
+
+def tail_clear(ego) -> float:
+    """Metres the ego's front must be past a stop line before its tail
+    is clear of it: CARLA's red-light test looks from 0.8 half lengths to
+    one half length + 1 m behind the centre (5.9 m for the ego)."""
+    return 2 * ego.half[0] + 1.0
 
 
 #: seconds after stepping back from the ego that a walker is taken to

@@ -127,6 +127,12 @@ class PedestrianCrossing(Scenario):
         self.walker.hold = False
 
 
+#: metres past its braking point at which the leading vehicle leaves
+LEAD_EXIT_M = 40.0
+#: ... and this many metres before an obstacle in its lane
+LEAD_OBSTACLE_GAP_M = 8.0
+
+
 class LeadingVehicleBrake(Scenario):
     defaults = dict(trigger_distance=30.0, speed=6.0, brake_after=25.0,
                     decel=8.0, stand_time=3.0)
@@ -139,7 +145,13 @@ class LeadingVehicleBrake(Scenario):
             raise ScenarioError('LeadingVehicleBrake: the route ends less '
                                 f"than {self.p['brake_after'] + 10:.0f} m "
                                 f'after s={self.spec.s}')
-        path = Polyline(route.points[i0:], route.options[i0:])
+        # it leaves the world LEAD_EXIT_M after its braking point, as a
+        # leaderboard scenario's actor is removed when the scenario ends
+        # (it would otherwise follow the rest of the route and stand behind
+        # whatever blocks it there, an obstacle of another scenario)
+        i1 = int(np.searchsorted(
+            route.s, self.spec.s + self.p['brake_after'] + LEAD_EXIT_M))
+        path = Polyline(route.points[i0:i1 + 1], route.options[i0:i1 + 1])
         _clear_around(world, [self.pos], 12.0)
         self.car = Mover(path, 0.0, 0.0, self.p['speed'], (2.3, 0.95, 0.75),
                          (230, 230, 235), VEHICLE, actor_id=self.actor_id,
@@ -148,7 +160,19 @@ class LeadingVehicleBrake(Scenario):
         self.stand = None
 
     def trigger(self, world) -> None:
-        self.car.hold = False
+        # it also leaves LEAD_OBSTACLE_GAP_M before the next pass of an
+        # obstacle in the lane, which traffic does not steer round (the
+        # obstacles of every scenario are in the world by now)
+        car = self.car
+        ahead = [s - half - self.spec.s for s, half in world.lane_obstacles
+                 if s > self.spec.s]
+        if ahead:
+            end = max(min(ahead) - LEAD_OBSTACLE_GAP_M, 2.0)
+            keep = car.path.s <= end
+            if not keep.all() and keep.sum() >= 2:
+                car.path = Polyline(car.path.points[keep],
+                                    car.path.options[keep])
+        car.hold = False
 
     def tick(self, world) -> None:
         super().tick(world)
@@ -219,9 +243,27 @@ class ObstacleInLane(Scenario):
         world.add_obstacle(BoxSet.from_rows([(
             *centre, half[2], self.heading, *half, OBSTACLE_TAG,
             255, 140, 0)]), self.actor_id, OBSTACLE_TYPE)
-        world.lane_obstacles.append((self.spec.s, half[0]))
+        # every pass of the route along this lane point (a route may drive
+        # the same lane twice), so the expert steers round it each time
+        world.lane_obstacles.extend(
+            (s, half[0]) for s in _passes(world.route, self.pos))
         _clear_around(world, [self.pos, self.pos - self.right * m.lane_width],
                       8.0)
+
+
+def _passes(route, point: np.ndarray, radius: float = 1.0,
+            gap: float = 5.0) -> List[float]:
+    """Arc lengths (m) at which ``route`` passes within ``radius`` of
+    ``point`` (world [2]): one per pass, the nearest point of each run of
+    route points closer than ``radius`` (runs split by ``gap`` metres)."""
+    dist = np.hypot(*(route.points - point).T)
+    close = np.flatnonzero(dist < radius)
+    out: List[float] = []
+    for run in np.split(close, np.flatnonzero(
+            np.diff(route.s[close]) > gap) + 1):
+        if len(run):
+            out.append(float(route.s[run[np.argmin(dist[run])]]))
+    return out
 
 
 SCENARIOS = dict(PedestrianCrossing=PedestrianCrossing,

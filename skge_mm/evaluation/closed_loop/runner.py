@@ -103,7 +103,9 @@ def _control_values(control):
                                f'{control!r}')
         if not math.isfinite(value):
             raise AgentCrashed(f'control {key} is {value}')
-        values.append(value)
+        # as float32, which carla.VehicleControl stores: the same run with
+        # or without the carla package installed
+        values.append(float(np.float32(value)))
     return tuple(values)
 
 
