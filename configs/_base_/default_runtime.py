@@ -18,6 +18,8 @@ default_hooks = dict(
     checkpoint=dict(type='AtomicCheckpointHook', by_epoch=True, interval=1,
                     max_keep_ckpts=3),
     sampler_seed=dict(type='DistSamplerSeedHook'),
+    # random states in checkpoints: exact --resume (docs/training.md#resume)
+    exact_resume=dict(type='ExactResumeHook'),
 )
 # PlainCheckpointHook keeps checkpoints loadable with weights_only=True
 # (see skge_mm/engine/plain_checkpoint.py); keep it when overriding.

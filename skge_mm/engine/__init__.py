@@ -1,8 +1,11 @@
-"""Training-loop extensions: hooks, the MGN loss balancer, checkpoints."""
-from .hooks import PlainCheckpointHook
+"""Training-loop extensions: hooks, the MGN loss balancer, checkpoints,
+random states."""
+from .hooks import ExactResumeHook, PlainCheckpointHook
 from .mgn import MGNBalancer
 from .plain_checkpoint import (UnsafeCheckpointError, from_plain,
                                safe_torch_load, to_plain)
+from .rng_state import capture_rng_state, restore_rng_state, seed_worker
 
-__all__ = ['MGNBalancer', 'PlainCheckpointHook', 'UnsafeCheckpointError',
-           'from_plain', 'safe_torch_load', 'to_plain']
+__all__ = ['ExactResumeHook', 'MGNBalancer', 'PlainCheckpointHook',
+           'UnsafeCheckpointError', 'capture_rng_state', 'from_plain',
+           'restore_rng_state', 'safe_torch_load', 'seed_worker', 'to_plain']
