@@ -176,6 +176,8 @@ def test_vehicle_control_fallback_clamps():
     if not agents.CARLA_AVAILABLE:
         assert isinstance(control, agents.PlainVehicleControl)
         assert control.hand_brake is False and control.reverse is False
-    assert (control.steer, control.throttle, control.brake) == (1.0, 0.9, 0.0)
+    # carla.VehicleControl stores float32
+    assert (control.steer, control.throttle, control.brake) == pytest.approx(
+        (1.0, 0.9, 0.0))
     control = agents.make_vehicle_control(-2.0, -1.0, 2.0)
     assert (control.steer, control.throttle, control.brake) == (-1.0, 0.0, 1.0)

@@ -5,6 +5,11 @@ from .control_fusion import (FUSION_MODES, X13_LWS, ControlFusion, Controls,
                              prepare_mlp_controls)
 from .fail_safe import (UnsafeInputError, camera_sizes, check_frame,
                         check_prediction, check_readings)
+from .inference_backends import (INFERENCE_BACKENDS, PARITY_ATOL,
+                                 BackendParity, BackendParityError,
+                                 InferenceBackend, InferenceBackendError,
+                                 batch_of, build_inference_backend,
+                                 startup_sample)
 from .leaderboard_base import LEADERBOARD_AVAILABLE, AutonomousAgent, Track
 from .model_loading import build_driving_model
 from .pid import SPEED_GAINS, TURN_GAINS, PIDController, PIDOutput, WaypointPID
@@ -22,6 +27,9 @@ __all__ = [
     'ControlFusion', 'Controls', 'FusionResult', 'control_weights_from_lws',
     'prepare_mlp_controls', 'UnsafeInputError', 'camera_sizes',
     'check_frame', 'check_prediction', 'check_readings',
+    'INFERENCE_BACKENDS', 'PARITY_ATOL', 'BackendParity',
+    'BackendParityError', 'InferenceBackend', 'InferenceBackendError',
+    'batch_of', 'build_inference_backend', 'startup_sample',
     'LEADERBOARD_AVAILABLE', 'AutonomousAgent',
     'Track', 'build_driving_model', 'SPEED_GAINS', 'TURN_GAINS',
     'PIDController', 'PIDOutput', 'WaypointPID', 'GPS_SCALE', 'RoadOption',

@@ -8,6 +8,7 @@ from typing import Optional, Tuple
 from mmengine.config import Config
 
 from .control_fusion import FUSION_MODES, X13_LWS
+from .inference_backends import INFERENCE_BACKENDS
 
 #: environment variable x13's agent reads the fusion mode from
 CONTROL_OPTION_ENV = 'CONTROL_OPTION'
@@ -32,6 +33,16 @@ class AgentSettings:
             agent: no guard); the agent itself brakes on a tick with a NaN
             compass either way (its fail-safe, docs/reliability.md#bad-input).
         device: torch device, default ``cuda`` when available else ``cpu``.
+        backend: how the model runs, one of ``INFERENCE_BACKENDS``:
+            ``'eager'`` (default), ``'compile'`` (torch.compile +
+            channels-last) or ``'onnx'`` (ONNX Runtime on
+            :attr:`onnx_path`); a non-eager backend must pass a start-up
+            parity check against eager (docs/carla.md#inference-backends).
+        onnx_path: the ``.onnx`` file of ``tools/export_onnx.py`` for
+            ``backend='onnx'`` (exported from the same checkpoint).
+        save_path: folder of the per-tick drive recordings (one sub-folder
+            per route, docs/carla.md#drive-recordings); None (default)
+            records nothing.
     """
 
     config: str
@@ -46,12 +57,23 @@ class AgentSettings:
     crop_size: int = 256
     nan_compass_to_zero: bool = True
     device: Optional[str] = None
+    backend: str = 'eager'
+    onnx_path: Optional[str] = None
+    save_path: Optional[str] = None
 
     def __post_init__(self) -> None:
         if self.control_option not in FUSION_MODES:
             raise ValueError(f'agent settings: control_option '
                              f'{self.control_option!r} is not one of '
                              f'{FUSION_MODES}')
+        if self.backend not in INFERENCE_BACKENDS:
+            raise ValueError(f'agent settings: backend {self.backend!r} is '
+                             f'not one of {INFERENCE_BACKENDS} '
+                             '(docs/carla.md#inference-backends)')
+        if self.backend == 'onnx' and not self.onnx_path:
+            raise ValueError("agent settings: onnx_path: not set; backend "
+                             "'onnx' needs the file tools/export_onnx.py "
+                             'writes (docs/carla.md#inference-backends)')
         self.lws = tuple(float(w) for w in self.lws)
 
 
@@ -74,7 +96,9 @@ def load_agent_settings(path: str) -> AgentSettings:
     """Read the file the leaderboard passes as ``--agent-config``.
 
     - ``*.json``: ``{"config": ..., "checkpoint": ..., <other settings>}``;
-      relative paths are taken from the JSON file's folder.
+      relative paths (``config``, ``checkpoint``, ``onnx_path``,
+      ``save_path``) are taken
+      from the JSON file's folder.
     - ``*.py``: an mmengine config with ``model``; settings from its
       optional ``agent = dict(...)``, checkpoint from ``agent.checkpoint``
       or else ``load_from``.
@@ -97,6 +121,8 @@ def load_agent_settings(path: str) -> AgentSettings:
                              'config) is missing')
         values['config'] = _resolve(values['config'], base_dir)
         values['checkpoint'] = _resolve(values.get('checkpoint'), base_dir)
+        values['onnx_path'] = _resolve(values.get('onnx_path'), base_dir)
+        values['save_path'] = _resolve(values.get('save_path'), base_dir)
     elif path.endswith('.py'):
         cfg = Config.fromfile(path)
         values = _checked(dict(cfg.get('agent', None) or {}), f'{path} agent')
@@ -107,7 +133,7 @@ def load_agent_settings(path: str) -> AgentSettings:
                          'file or a .py mmengine config')
     if os.environ.get(CONTROL_OPTION_ENV):
         values['control_option'] = os.environ[CONTROL_OPTION_ENV]
-    for key in ('config', 'checkpoint'):
+    for key in ('config', 'checkpoint', 'onnx_path'):
         if values.get(key) is not None and not osp.isfile(values[key]):
             raise FileNotFoundError(f'{path}: field {key!r}: file '
                                     f'{values[key]!r} does not exist')

@@ -16,9 +16,13 @@ from mmengine.logging import print_log
 from skge_mm.agents.agent_settings import AgentSettings, load_agent_settings
 from skge_mm.agents.control_fusion import (ControlFusion, FusionResult,
                                            prepare_mlp_controls)
+from skge_mm.agents.drive_recorder import DriveRecorder
 from skge_mm.agents.fail_safe import (UnsafeInputError, camera_sizes,
                                       check_frame, check_prediction,
                                       check_readings)
+from skge_mm.agents.inference_backends import (InferenceBackend, batch_of,
+                                               build_inference_backend,
+                                               startup_sample)
 from skge_mm.agents.leaderboard_base import AutonomousAgent, Track
 from skge_mm.agents.model_loading import build_driving_model, depth_rounding_of
 from skge_mm.agents.pid import WaypointPID
@@ -62,6 +66,13 @@ class SKGEAgent(AutonomousAgent):
     and :attr:`last_emergency_reason`; that tick's
     ``control_metadata['emergency_stop']`` is True.
 
+    Inference backend (docs/carla.md#inference-backends): the model runs
+    through :attr:`inference`, chosen by ``settings.backend``: ``'eager'``
+    (default, the model's predict mode), ``'compile'`` or ``'onnx'``; a
+    non-eager backend is checked against eager at :meth:`configure` and
+    refused (:class:`~.inference_backends.BackendParityError`) when its
+    outputs differ beyond the documented tolerance.
+
     Args:
         path_to_conf_file: agent ``.json`` or mmengine ``.py`` config; see
             :func:`load_agent_settings`.
@@ -74,10 +85,26 @@ class SKGEAgent(AutonomousAgent):
 
     def configure(self, settings: AgentSettings,
                   model: Optional[torch.nn.Module] = None) -> None:
-        """Set up from settings; ``model`` replaces building from config."""
+        """Set up from settings; ``model`` replaces building from config.
+
+        Raises:
+            InferenceBackendError: the backend cannot run or fails its
+                start-up parity check (one line naming the setting).
+        """
         self.settings = settings
         self.model = model if model is not None else build_driving_model(
             settings.config, settings.checkpoint, settings.device)
+        self.inference: InferenceBackend = build_inference_backend(
+            settings.backend, self.model,
+            None if settings.backend == 'eager' else batch_of(
+                self.model, startup_sample(settings.crop_size)),
+            settings.onnx_path)
+        if self.inference.parity is not None:
+            print_log(f'SKGEAgent: inference backend '
+                      f'{self.inference.describe()} passed its start-up '
+                      f'parity check (atol {self.inference.parity.atol:g}; '
+                      f'{self.inference.parity.summary()}) in '
+                      f'{self.inference.startup_s:.1f} s', 'current')
         self.decoder = CarlaSensorDecoder(
             nan_compass_to_zero=settings.nan_compass_to_zero,
             depth_rounding=depth_rounding_of(settings.config))
@@ -99,6 +126,9 @@ class SKGEAgent(AutonomousAgent):
         self._last_steer = 0.0
         self._repeats = 0
         self._previous_reason: Optional[str] = None
+        #: per-tick drive recorder (docs/carla.md#drive-recordings), or None
+        self.recorder: Optional[DriveRecorder] = DriveRecorder(
+            settings.save_path) if settings.save_path else None
         print_log(f'SKGEAgent: {type(self.model).__name__} from '
                   f'{settings.config}, control {settings.control_option}',
                   'current')
@@ -121,13 +151,10 @@ class SKGEAgent(AutonomousAgent):
 
         ``sample`` is ``dict(inputs=dict(rgb, depth), data_samples=...)``
         (the dataset's contract); it is batched as ``pseudo_collate`` would,
-        through the model's data preprocessor, then run in predict mode.
+        through the model's data preprocessor, then run by the inference
+        backend (:attr:`inference`; ``'eager'``: the model's predict mode).
         """
-        data = dict(inputs={k: [v] for k, v in sample['inputs'].items()},
-                    data_samples=[sample['data_samples']])
-        batch = self.model.data_preprocessor(data, False)
-        return self.model(batch['inputs'], batch['data_samples'],
-                          mode='predict')[0]
+        return self.inference(batch_of(self.model, sample))[0]
 
     def control(self, pred: DrivingDataSample, speed: float) -> FusionResult:
         """x13's PID agent on the waypoints, MLP post-processing, fusion.
@@ -184,7 +211,16 @@ class SKGEAgent(AutonomousAgent):
         """One tick: sensors → model → fused ``VehicleControl``.
 
         Bad sensor readings or model outputs give :meth:`emergency_stop`.
+        With ``save_path`` set, the tick is recorded
+        (docs/carla.md#drive-recordings).
         """
+        control = self._tick(input_data, timestamp)
+        if self.recorder is not None:
+            self.recorder.record(self, input_data, control)
+        return control
+
+    def _tick(self, input_data: Dict[str, Any], timestamp: float) -> Any:
+        """The tick of :meth:`run_step`, without the recording."""
         if self.route_planner is None:
             self._init_route()
         self.step += 1
@@ -218,7 +254,11 @@ class SKGEAgent(AutonomousAgent):
         return make_vehicle_control(fused.steer, fused.throttle, fused.brake)
 
     def destroy(self) -> None:
-        """Free the model (and the GPU cache) at the end of a route."""
+        """Finish the drive recording, free the model (and the GPU cache)
+        at the end of a route."""
+        if getattr(self, 'recorder', None) is not None:
+            self.recorder.close()
         self.model = None
+        self.inference = None
         if torch.cuda.is_available():
             torch.cuda.empty_cache()

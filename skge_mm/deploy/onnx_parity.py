@@ -12,15 +12,13 @@ import onnxruntime as ort
 import torch
 from torch import Tensor
 
+from skge_mm.models.segmentors import AFTER_SDC
 from skge_mm.utils.tensor_compare import (DiscreteDiff, TensorDiff, diff_table,
                                           discrete_diff, judged_failures,
                                           seg_argmax_flips, tensor_diff)
 from .driver_tensor_module import (BINARY_OUTPUTS, OUTPUT_NAMES,
                                    DriverTensorModule)
 
-#: outputs computed from the SDC grid (they follow its argmax near-ties)
-AFTER_SDC = ('waypoints', 'steer', 'throttle', 'brake', 'red_light',
-             'stop_sign')
 #: report name of the seg argmax comparison (the SDC's class per pixel)
 SEG_ARGMAX = 'seg argmax'
 #: suffix of the rows judged against PyTorch run on ONNX's SDC grid
@@ -144,13 +142,8 @@ def heads_on_sdc(module: DriverTensorModule, inputs: Inputs,
     Returns:
         ``{name: tensor}`` for :data:`AFTER_SDC`.
     """
-    driver = module.driver
     with torch.no_grad():
-        rgb_feats = driver.rgb_encoder(inputs['rgb'])
-        bev_feats = driver.bev_encoder(sdc)
-        out = driver.head(rgb_feats[-1], bev_feats[-1],
-                          inputs['target_point'], inputs['speed'])
-    return {name: out[name] for name in AFTER_SDC}
+        return module.driver.outputs_from_sdc(inputs, sdc)
 
 
 def _run_both(module: DriverTensorModule, session: ort.InferenceSession,

@@ -26,6 +26,9 @@ _TASK_KEYS = {
 #: outputs of the tensor mode, in x13's forward order
 TENSOR_OUTPUTS = ('seg', 'waypoints', 'steer', 'throttle', 'brake',
                   'red_light', 'stop_sign', 'sdc')
+#: outputs computed from the SDC grid (they follow its argmax near-ties)
+AFTER_SDC = ('waypoints', 'steer', 'throttle', 'brake', 'red_light',
+             'stop_sign')
 
 
 def driving_task_losses(losses: Mapping[str, nn.Module],
@@ -210,6 +213,23 @@ class SKGEDriver(BaseModel):
         out.update(seg=seg, sdc=sdc)
         return {key: out[key] for key in TENSOR_OUTPUTS}
 
+    def outputs_from_sdc(self, inputs: Dict[str, Tensor],
+                         sdc: Tensor) -> Dict[str, Tensor]:
+        """The outputs after the SDC (:data:`AFTER_SDC`) computed from a
+        given SDC grid ``sdc`` [B, C, G, G] (e.g. another backend's, whose
+        argmax near-ties moved a cell): the tail of :meth:`_forward`, run
+        eagerly (compiled submodules are unwrapped)."""
+
+        def eager(name: str) -> nn.Module:
+            module = getattr(self, name)
+            return getattr(module, '_orig_mod', module)
+
+        rgb_feats = eager('rgb_encoder')(inputs['rgb'])
+        bev_feats = eager('bev_encoder')(sdc.to(inputs['rgb'].device))
+        out = eager('head')(rgb_feats[-1], bev_feats[-1],
+                            inputs['target_point'], inputs['speed'])
+        return {name: out[name] for name in AFTER_SDC}
+
     def forward_tensors(self,
                         rgb: Tensor,
                         depth: Tensor,
@@ -288,10 +308,21 @@ class SKGEDriver(BaseModel):
         With ground truth in the samples each also gets ``task_losses``:
         the batch's unweighted task losses (0-d tensors by task).
         """
-        out = {k: v.detach() for k, v in self._forward(inputs).items()}
-        batch = out['seg'].shape[0]
+        return self.attach_predictions(self._forward(inputs), data_samples)
+
+    def attach_predictions(
+        self, out: Dict[str, Tensor],
+        data_samples: Optional[List[DrivingDataSample]] = None
+    ) -> List[DrivingDataSample]:
+        """Tensor-mode outputs (``{name: [B, ...]}``, e.g. from another
+        inference backend) → the samples :meth:`predict` returns:
+        ``pred_seg``, ``pred_waypoints``, ``pred_steer``, ``pred_throttle``,
+        ``pred_brake``, ``pred_red_light``, ``pred_stop_sign`` (detached),
+        and ``task_losses`` when the samples hold ground truth."""
+        out = {k: v.detach() for k, v in out.items()}
         if data_samples is None:
-            data_samples = [DrivingDataSample() for _ in range(batch)]
+            data_samples = [DrivingDataSample()
+                            for _ in range(out['seg'].shape[0])]
         task_losses = None
         if has_driving_gt(data_samples):
             task_losses = {
