@@ -505,3 +505,17 @@ def test_leading_vehicle_leaves_before_an_obstacle_in_its_lane():
     length = worlds[1].route.length  # the path ends with the route
     assert worlds[1].scenarios[0].car.path.length == pytest.approx(
         min(2.0 + 1.0 + 40.0, length) - 2.0, abs=1.0)
+
+
+def test_recorded_waypoints_are_drawn_where_the_sdc_has_them():
+    """A waypoint 32 m ahead on a 64 m SDC grid is drawn at mid height."""
+    from types import SimpleNamespace
+
+    import torch
+
+    from skge_mm.evaluation.closed_loop.recording import RouteRecorder
+    img = np.zeros((128, 128, 3), np.uint8)
+    pred = SimpleNamespace(pred_waypoints=torch.tensor([[0.0, -32.0]]))
+    RouteRecorder._draw_waypoints(img, pred, 256, 64.0)
+    rows, cols = np.nonzero(img[..., 0])
+    assert abs(rows.mean() - 64) < 1.5 and abs(cols.mean() - 64) < 1.5

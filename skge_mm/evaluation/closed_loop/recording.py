@@ -120,18 +120,23 @@ class RouteRecorder:
                 img = cv2.resize(colorize_bev(bev.numpy()),
                                  (height, height),
                                  interpolation=cv2.INTER_NEAREST)
-                self._draw_waypoints(img, pred)
+                sdc = getattr(self.agent.model, 'sdc', None)
+                self._draw_waypoints(img, pred, bev.shape[-1],
+                                     getattr(sdc, 'coverage', 64.0))
                 out.append(img)
         return [np.ascontiguousarray(p, dtype=np.uint8) for p in out]
 
     @staticmethod
-    def _draw_waypoints(img: np.ndarray, pred) -> None:
-        """Predicted waypoints (ego frame, +x right, -y forward) on a BEV
-        image whose bottom centre is the ego, 32 m ahead at the top."""
+    def _draw_waypoints(img: np.ndarray, pred, grid: int,
+                        coverage: float) -> None:
+        """Predicted waypoints (ego frame, +x right, -y forward, metres) on
+        the SDC BEV image ``img`` (``grid`` cells covering ``coverage``
+        metres, ego at the bottom centre; resized to ``img``)."""
+        from ...visualization.ego_projection import ego_to_bev
         h, w = img.shape[:2]
-        scale = h / 32.0
-        for x, y in pred.pred_waypoints.detach().cpu().numpy():
-            u, v = int(w / 2 + x * scale), int(h + y * scale)
+        wps = pred.pred_waypoints.detach().cpu().numpy()
+        for col, row in ego_to_bev(wps, grid, coverage):
+            u, v = int(col * w / grid), int(row * h / grid)
             cv2.circle(img, (u, v), 4, (255, 255, 255), -1)
 
     def finish(self, result) -> Optional[str]:
