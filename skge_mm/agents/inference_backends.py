@@ -32,7 +32,7 @@ import os
 import os.path as osp
 import shutil
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Dict, List, Optional, Sequence
 
 import torch
@@ -41,9 +41,9 @@ from torch import Tensor, nn
 from skge_mm.models.segmentors import AFTER_SDC, TENSOR_OUTPUTS
 from skge_mm.structures import DrivingDataSample
 from skge_mm.utils.cli import CLIError, one_line
-from skge_mm.utils.tensor_compare import (DiscreteDiff, TensorDiff, diff_table,
-                                          discrete_diff, judged_failures,
-                                          seg_argmax_flips, tensor_diff)
+from skge_mm.utils.tensor_compare import (ParityReport, diff_table,
+                                          discrete_diff, seg_argmax_flips,
+                                          tensor_diff)
 
 #: the backends :func:`build_inference_backend` knows
 INFERENCE_BACKENDS = ('eager', 'compile', 'onnx')
@@ -89,37 +89,18 @@ def _setting(name: str) -> str:
 
 
 @dataclass
-class BackendParity:
-    """A backend's outputs against eager PyTorch on the start-up frame.
+class BackendParity(ParityReport):
+    """A backend's outputs against eager PyTorch on the start-up frame: a
+    :class:`~skge_mm.utils.tensor_compare.ParityReport` whose rows after a
+    differing SDC are ``'<name> on backend sdc'`` (eager run on the
+    backend's grid, so an argmax near-tie neither hides nor fakes an error
+    behind the SDC), ``inputs`` e.g. ``'built-in world frame (seed 0)'``.
 
     Attributes:
         backend: the backend's name.
-        atol: the tolerance of the continuous outputs (their units).
-        continuous: one :class:`TensorDiff` per continuous output; when the
-            SDC grids differ, the outputs after the SDC are shown unjudged
-            and followed by judged rows ``'<name> on backend sdc'`` (eager
-            run on the backend's grid, so an argmax near-tie neither hides
-            nor fakes an error behind the SDC).
-        discrete: the SDC cells that differ and the seg argmax flips,
-            reported only.
-        inputs: what was compared, e.g. ``'built-in world frame (seed 0)'``.
     """
 
-    backend: str
-    atol: float
-    continuous: List[TensorDiff] = field(default_factory=list)
-    discrete: List[DiscreteDiff] = field(default_factory=list)
-    inputs: str = ''
-
-    @property
-    def failed(self) -> List[str]:
-        """Names of the judged rows beyond :attr:`atol`."""
-        return judged_failures(self.continuous)
-
-    @property
-    def passed(self) -> bool:
-        """True when every judged row is within :attr:`atol`."""
-        return not self.failed
+    backend: str = ''
 
     @property
     def max_abs(self) -> float:
@@ -339,7 +320,7 @@ def compare_outputs(backend: str, reference: Dict[str, Tensor],
                                   candidate['sdc'].cpu())
     on_grid = (tail(candidate['sdc'])
                if sdc_differs and tail is not None else None)
-    report = BackendParity(backend, atol, inputs=inputs)
+    report = BackendParity(atol, inputs=inputs, backend=backend)
     for key in TENSOR_OUTPUTS:
         ref, got = reference[key], candidate[key]
         if key == 'sdc':

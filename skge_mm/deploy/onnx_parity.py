@@ -13,9 +13,9 @@ import torch
 from torch import Tensor
 
 from skge_mm.models.segmentors import AFTER_SDC
-from skge_mm.utils.tensor_compare import (DiscreteDiff, TensorDiff, diff_table,
-                                          discrete_diff, judged_failures,
-                                          seg_argmax_flips, tensor_diff)
+from skge_mm.utils.tensor_compare import (ParityReport, diff_table,
+                                          discrete_diff, seg_argmax_flips,
+                                          tensor_diff)
 from .driver_tensor_module import (BINARY_OUTPUTS, OUTPUT_NAMES,
                                    DriverTensorModule)
 
@@ -26,43 +26,6 @@ ON_ONNX_SDC = ' on ONNX sdc'
 
 Inputs = Dict[str, Tensor]
 Session = Union[str, ort.InferenceSession]
-
-
-@dataclass
-class ParityReport:
-    """ONNX Runtime against PyTorch eager on one set of inputs.
-
-    Attributes:
-        atol: tolerance of the continuous outputs (the outputs' units).
-        continuous: one :class:`TensorDiff` per continuous output, in output
-            order, its ``max_abs`` the largest over all frames of the set;
-            when the SDC grids differ, the outputs after the SDC
-            (:data:`AFTER_SDC`) are shown unjudged and followed by rows
-            ``'<name> on ONNX sdc'``: ONNX against PyTorch run on ONNX's
-            grid.
-        discrete: the SDC grid cells that differ and the seg argmax flips
-            behind them (``margin``: the near-tie size), reported only.
-        inputs: what the set is, e.g. ``'4 driving frames of the val
-            split (...)'``.
-        judged: whether the set decides pass / fail; a set run for
-            information only (the noise inputs) has every row unjudged.
-    """
-
-    atol: float
-    continuous: List[TensorDiff] = field(default_factory=list)
-    discrete: List[DiscreteDiff] = field(default_factory=list)
-    inputs: str = ''
-    judged: bool = True
-
-    @property
-    def failed(self) -> List[str]:
-        """Names of the judged rows beyond ``atol``."""
-        return judged_failures(self.continuous)
-
-    @property
-    def passed(self) -> bool:
-        """True when every judged continuous row is within ``atol``."""
-        return not self.failed
 
 
 @dataclass

@@ -8,7 +8,7 @@ rule; discrete ones (binary grids, argmax labels) are counted cell by cell
 and reported. Inputs may be torch tensors or numpy arrays; differences are
 taken in float64, so they are exact for float32 values.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Iterable, List, Optional, Sequence, Union
 
 import numpy as np
@@ -191,3 +191,42 @@ def diff_table(continuous: Sequence[TensorDiff],
     table.align = 'r'
     table.align['tensor'] = 'l'
     return table.get_string()
+
+
+@dataclass
+class ParityReport:
+    """A model run another way (ONNX Runtime, torch.compile) against
+    PyTorch eager on one set of inputs.
+
+    Attributes:
+        atol: tolerance of the continuous outputs (the outputs' units).
+        continuous: one :class:`TensorDiff` per continuous output, in output
+            order, its ``max_abs`` the largest over all frames of the set;
+            when the SDC grids differ, the outputs after the SDC
+            (``skge_mm.models.segmentors.AFTER_SDC``) are shown unjudged
+            and followed by rows
+            ``'<name> on ... sdc'``: the other run against eager run on its
+            grid.
+        discrete: the SDC grid cells that differ and the seg argmax flips
+            behind them (``margin``: the near-tie size), reported only.
+        inputs: what the set is, e.g. ``'4 driving frames of the val
+            split (...)'``.
+        judged: whether the set decides pass / fail; a set run for
+            information only (the noise inputs) has every row unjudged.
+    """
+
+    atol: float
+    continuous: List[TensorDiff] = field(default_factory=list)
+    discrete: List[DiscreteDiff] = field(default_factory=list)
+    inputs: str = ''
+    judged: bool = True
+
+    @property
+    def failed(self) -> List[str]:
+        """Names of the judged rows beyond ``atol``."""
+        return judged_failures(self.continuous)
+
+    @property
+    def passed(self) -> bool:
+        """True when every judged continuous row is within ``atol``."""
+        return not self.failed
