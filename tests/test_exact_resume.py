@@ -223,23 +223,26 @@ class CrashAfterIterHook(Hook):
 
 
 def _toy_cfg(work_dir, max_epochs, name, resume=False, workers=0,
-             by_epoch=True, interval=1):
+             by_epoch=True, interval=1, persistent=False):
     cfg = Config.fromfile(str(REPO / 'configs/demo/toy_waypoints.py'))
     cfg.work_dir = str(work_dir)
     cfg.experiment_name = f'{name}_{id(cfg)}'
     cfg.resume = resume
     cfg.model = dict(type='DropoutToyRegressor', feat_dim=8)
     loader = dict(batch_size=4, num_workers=workers,
-                  persistent_workers=False,
+                  persistent_workers=persistent,
                   collate_fn=dict(type='pseudo_collate'))
+    # persistent workers are seeded once, when first started, so they keep
+    # a resumed run exact only with a pipeline that draws nothing
+    # (docs/training.md#resume)
+    dataset = 'ToyWaypointDataset' if persistent else 'RandomToyDataset'
     cfg.train_dataloader = dict(
         loader, sampler=dict(type='DefaultSampler', shuffle=True),
-        dataset=dict(type='RandomToyDataset', num_samples=16, feat_dim=8))
+        dataset=dict(type=dataset, num_samples=16, feat_dim=8))
     # validation draws random numbers too (its pipeline is random)
     cfg.val_dataloader = dict(
         loader, sampler=dict(type='DefaultSampler', shuffle=False),
-        dataset=dict(type='RandomToyDataset', num_samples=8, feat_dim=8,
-                     seed=1))
+        dataset=dict(type=dataset, num_samples=8, feat_dim=8, seed=1))
     cfg.val_evaluator = dict(type='ToyL1Metric')
     cfg.val_cfg = dict(type='ValLoop')
     cfg.train_cfg = dict(type='EpochBasedTrainLoop', max_epochs=max_epochs,
@@ -317,12 +320,18 @@ def _same_metrics(ours: dict, theirs: dict) -> bool:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('workers', [0, 1])
-def test_toy_stop_after_epoch_then_resume_is_identical(tmp_path, workers):
-    full = _train(_toy_cfg(tmp_path / 'full', 5, 'full', workers=workers))
-    _train(_toy_cfg(tmp_path / 'part', 2, 'part1', workers=workers))
+@pytest.mark.parametrize('workers,persistent',
+                         [(0, False), (1, False), (1, True)])
+def test_toy_stop_after_epoch_then_resume_is_identical(tmp_path, workers,
+                                                       persistent):
+    # with persistent workers the uninterrupted run makes the validation
+    # loader's iterator at epoch 1, the resumed one at its repeated epoch-2
+    # validation: neither may draw from the global stream (dropout's)
+    opts = dict(workers=workers, persistent=persistent)
+    full = _train(_toy_cfg(tmp_path / 'full', 5, 'full', **opts))
+    _train(_toy_cfg(tmp_path / 'part', 2, 'part1', **opts))
     resumed = _train(_toy_cfg(tmp_path / 'part', 5, 'part2', resume=True,
-                              workers=workers))
+                              **opts))
     _assert_same_state(_final_state(full), _final_state(resumed))
     ours, theirs = _validations(resumed), _validations(full)
     # epoch 2's validation is repeated, then the run goes on as the other

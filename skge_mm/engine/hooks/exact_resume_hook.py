@@ -25,6 +25,9 @@ from .nonfinite_guard_hook import NonFiniteGuardHook
 RESUME_STATE_KEY = 'resume_state'
 #: version of that state's layout
 RESUME_STATE_VERSION = 1
+#: the "epoch" key of the validation loader's generator (any epoch's is
+#: smaller)
+VAL_STREAM = 2**31 - 1
 #: counters of hooks whose state mmengine does not checkpoint
 _HOOK_STATE = ((EarlyStoppingHook, ('wait_count', 'best_score')),
                (NonFiniteGuardHook, ('skipped_steps', 'consecutive_skips')))
@@ -93,6 +96,9 @@ class ExactResumeHook(Hook):
       checkpoint's epoch is run again (``rerun_validation``), so the plateau
       scheduler, early stopping, the best checkpoint and the random streams
       go on as in the uninterrupted run;
+    * **validation**: its dataloader gets a generator of its own (seeded
+      from ``(seed, VAL_STREAM, rank)``), so making its iterator draws
+      nothing from the global generator;
     * **every epoch** (``before_train_epoch``): the training dataloader's
       ``generator`` is seeded from ``(seed, epoch, rank)``, so its base seed
       (and each worker's, ``base_seed + worker``) does not depend on the
@@ -342,6 +348,7 @@ class ExactResumeHook(Hook):
                         'disable_subprocess_warning', False))
             elif init_fn is None:
                 loader.worker_init_fn = seed_worker
+        self._seed_eval_loader(runner)
         state, self._loaded = self._loaded, None
         if state is None:
             return
@@ -352,6 +359,22 @@ class ExactResumeHook(Hook):
             self._pre_val = self._snapshot(runner, runner.epoch)
             if self.rerun_validation:
                 self._repeat_validation(runner)
+
+    @staticmethod
+    def _seed_eval_loader(runner) -> None:
+        """Give the validation loader its own generator.
+
+        Without one, torch draws the loader's base seed from the global
+        generator whenever an iterator is made: with persistent workers only
+        at the first validation, which a resumed run meets at another point
+        of the random stream (its repeated validation) than the
+        uninterrupted run did.
+        """
+        loop = runner.val_loop
+        loader = getattr(loop, 'dataloader', None)
+        if isinstance(loader, DataLoader) and loader.generator is None:
+            loader.generator = epoch_generator(runner.seed, VAL_STREAM,
+                                               get_rank())
 
     @staticmethod
     def _repeat_validation(runner) -> None:
