@@ -48,7 +48,6 @@ from skge_mm.benchmarking.timing import device_name, summary_ms
 from skge_mm.utils import cli
 
 #: the CHECKPOINT value that keeps the random initial weights
-NO_CHECKPOINT = 'none'
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
@@ -268,11 +267,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Run the tool; returns the exit code (errors exit with a message)."""
     args = parse_args(argv)
     cli.check_input_file(args.config, 'config file')
-    checkpoint = args.checkpoint
-    if checkpoint.lower() == NO_CHECKPOINT:
-        checkpoint = None
-    else:
-        cli.check_input_file(checkpoint, 'checkpoint')
+    checkpoint = cli.checkpoint_or_none(args.checkpoint)
     if args.onnx is not None:
         cli.check_input_file(args.onnx, '--onnx')
     if args.json:

@@ -108,8 +108,7 @@ def agent_values(args: argparse.Namespace) -> Dict[str, Any]:
             values[key] = text
     if args.control_option is not None:
         values['control_option'] = args.control_option
-    checkpoint = None if args.checkpoint.lower() == 'none' else \
-        cli.check_input_file(args.checkpoint, 'checkpoint')
+    checkpoint = cli.checkpoint_or_none(args.checkpoint)
     return dict(values, config=cli.check_input_file(args.config,
                                                     'config file'),
                 checkpoint=checkpoint, device=args.device)

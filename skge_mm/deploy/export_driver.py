@@ -17,7 +17,7 @@ from .onnx_export import DEFAULT_OPSET, export_onnx
 from .onnx_parity import ExportReport, check_parity, onnx_session
 
 #: the CHECKPOINT value that keeps the random initial weights
-NO_CHECKPOINT = 'none'
+NO_CHECKPOINT = cli.NO_CHECKPOINT
 
 
 def build_export_driver(config: str, checkpoint: Optional[str],

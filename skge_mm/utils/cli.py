@@ -351,6 +351,20 @@ def check_input_file(path: str, what: str = 'file') -> str:
     return path
 
 
+#: the CHECKPOINT argument of the tools that means "random initial weights"
+NO_CHECKPOINT = 'none'
+
+
+def checkpoint_or_none(text: Optional[str],
+                       what: str = 'checkpoint') -> Optional[str]:
+    """A tool's CHECKPOINT argument: None for ``none`` (any case) or None
+    (random weights), else the file, checked by :func:`check_input_file`.
+    """
+    if text is None or text.lower() == NO_CHECKPOINT:
+        return None
+    return check_input_file(text, what)
+
+
 def check_input_dir(path: str, what: str = 'folder') -> str:
     """``path`` is an existing, listable folder; returns it."""
     if not path:
