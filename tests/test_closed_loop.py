@@ -357,6 +357,15 @@ def test_cli_results_round_trip_and_bad_routes(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith(f'error: {off}: route 7: keypoint') and \
         'not on a lane' in err
+    config = str(Path(__file__).resolve().parents[1] / 'configs/x13/x13.py')
+    for extra, message in (
+            ([], '--backend onnx needs --onnx FILE'),
+            (['--onnx', str(tmp_path / 'no.onnx')],
+             f'error: {tmp_path / "no.onnx"}: ONNX file not found')):
+        assert closed_loop.main([config, 'none', '--routes', path,
+                                 '--backend', 'onnx', *extra]) == 2
+        err = capsys.readouterr().err.strip()
+        assert message in err and '\n' not in err
     blocker = tmp_path / 'a_file'
     blocker.write_text('')
     assert closed_loop.main(['--routes', path, '--agent', 'expert',
@@ -365,6 +374,24 @@ def test_cli_results_round_trip_and_bad_routes(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err == (f'error: --out {blocker / "out"}: cannot create it: '
                    f'{blocker} is not a folder')
+
+
+def test_model_agent_gets_the_runs_inference_backend(monkeypatch):
+    from skge_mm.agents import model_loading, skge_agent
+    from skge_mm.evaluation.closed_loop.runner import RunSettings, _factory
+    seen = []
+    monkeypatch.setattr(model_loading, 'build_driving_model',
+                        lambda *args: 'the model')
+    monkeypatch.setattr(skge_agent.SKGEAgent, 'configure',
+                        lambda self, settings, model=None:
+                        seen.append((settings, model)))
+    settings = RunSettings(routes_file='r.xml', specs=[], agent='model',
+                           config='configs/x13/x13.py', backend='onnx',
+                           onnx_path='x13.onnx')
+    _factory(settings)()  # the agent's constructor calls setup
+    (agent_settings, model), = seen
+    assert (agent_settings.backend, agent_settings.onnx_path, model) == (
+        'onnx', 'x13.onnx', 'the model')
 
 
 def test_same_seed_same_record():

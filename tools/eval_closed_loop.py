@@ -9,6 +9,9 @@ Examples::
         --routes configs/routes/synth_short.xml --seeds 0 1 2 --workers 2
     python tools/eval_closed_loop.py configs/x13/x13.py none \\
         --routes configs/routes/synth_short.xml --record
+    python tools/eval_closed_loop.py configs/x13/x13.py work_dirs/x13.pth \
+        --routes configs/routes/synth_short.xml --backend onnx \
+        --onnx work_dirs/x13.onnx     # tools/export_onnx.py wrote it
 
 CONFIG and CHECKPOINT (``none``: random weights) are needed only for
 ``--agent model``. Writes ``OUT/results_seed<S>.json`` (leaderboard-1.0
@@ -23,6 +26,7 @@ import os.path as osp
 import sys
 from typing import List, Optional
 
+from skge_mm.agents.inference_backends import INFERENCE_BACKENDS
 from skge_mm.evaluation.closed_loop import (AGENT_NAMES, RouteFileError,
                                             RunSettings, evaluate, load_routes,
                                             summarise, summary_table,
@@ -57,6 +61,13 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
                         help='write a video and a top-down PNG per route '
                         'under OUT/record')
     parser.add_argument('--device', default='cpu')
+    parser.add_argument('--backend', choices=INFERENCE_BACKENDS,
+                        default='eager',
+                        help='how the model runs (docs/carla.md'
+                        '#inference-backends); default eager')
+    parser.add_argument('--onnx', default=None, metavar='FILE',
+                        help='the .onnx file of tools/export_onnx.py for '
+                        '--backend onnx (same checkpoint)')
     parser.add_argument('--no-progress', action='store_true')
     return parser.parse_args(argv)
 
@@ -69,17 +80,16 @@ def main(argv: Optional[List[str]] = None) -> int:
         print('eval_closed_loop.py: error: --agent model needs CONFIG '
               '(and CHECKPOINT or "none")', file=sys.stderr)
         return 2
-    for path in (args.config, ) if agent == 'model' else ():
-        if not osp.isfile(path):
-            print(f'error: {path}: no such config file', file=sys.stderr)
+    if agent == 'model':
+        cli.check_input_file(args.config, 'config file')
+    checkpoint = cli.checkpoint_or_none(args.checkpoint)
+    if agent == 'model' and args.backend == 'onnx':
+        if not args.onnx:
+            print('eval_closed_loop.py: error: --backend onnx needs --onnx '
+                  'FILE (tools/export_onnx.py CONFIG CHECKPOINT --out FILE)',
+                  file=sys.stderr)
             return 2
-    checkpoint = args.checkpoint
-    if checkpoint is not None and checkpoint.lower() == 'none':
-        checkpoint = None
-    if checkpoint is not None and not osp.isfile(checkpoint):
-        print(f'error: {checkpoint}: no such checkpoint file',
-              file=sys.stderr)
-        return 2
+        cli.check_input_file(args.onnx, 'ONNX file')
     if args.repetitions < 1 or args.workers < 1:
         print('eval_closed_loop.py: error: --repetitions and --workers must '
               'be >= 1', file=sys.stderr)
@@ -93,8 +103,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     settings = RunSettings(
         routes_file=args.routes, specs=specs, agent=agent,
         config=args.config, checkpoint=checkpoint, device=args.device,
-        seeds=args.seeds, repetitions=args.repetitions, out_dir=args.out,
-        resume=args.resume, workers=args.workers, record=args.record,
+        backend=args.backend, onnx_path=args.onnx, seeds=args.seeds,
+        repetitions=args.repetitions, out_dir=args.out, resume=args.resume,
+        workers=args.workers, record=args.record,
         progress=not args.no_progress)
     out = evaluate(settings)
     summary = summarise(out['files'], len(specs), args.repetitions)
@@ -107,6 +118,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             agent_share=timing['agent_s'] / busy)
     summary.update(routes=args.routes, agent=agent, config=args.config,
                    checkpoint=checkpoint,
+                   backend=args.backend if agent == 'model' else None,
                    results={str(k): v for k, v in out['files'].items()})
     write_json_atomic(osp.join(args.out, 'summary.json'), summary)
     label = f'{agent} {osp.basename(args.routes)}'

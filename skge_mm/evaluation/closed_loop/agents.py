@@ -129,14 +129,18 @@ _MODELS: Dict = {}
 
 
 def build_model_agent(config: str, checkpoint: Optional[str],
-                      device: str = 'cpu', control_option: str = 'one_of'):
+                      device: str = 'cpu', control_option: str = 'one_of',
+                      backend: str = 'eager',
+                      onnx_path: Optional[str] = None):
     """An :class:`SKGEAgent` for ``config`` / ``checkpoint`` (None: random
-    weights); the model is built once per process and shared by routes."""
+    weights) run by ``backend`` (``onnx_path`` for ``'onnx'``); the model is
+    built once per process and shared by routes."""
     from ...agents.agent_settings import AgentSettings
     from ...agents.model_loading import build_driving_model
     from ...agents.skge_agent import SKGEAgent
     settings = AgentSettings(config=config, checkpoint=checkpoint,
-                             device=device, control_option=control_option)
+                             device=device, control_option=control_option,
+                             backend=backend, onnx_path=onnx_path)
     key = (config, checkpoint, device)
     if key not in _MODELS:
         _MODELS[key] = build_driving_model(config, checkpoint, device)
@@ -151,7 +155,8 @@ def build_model_agent(config: str, checkpoint: Optional[str],
 
 
 def build_agent(name: str, config: Optional[str] = None,
-                checkpoint: Optional[str] = None, device: str = 'cpu'):
+                checkpoint: Optional[str] = None, device: str = 'cpu',
+                backend: str = 'eager', onnx_path: Optional[str] = None):
     """A fresh agent by name (one per route, as the leaderboard does)."""
     if name == 'expert':
         return ExpertAgent()
@@ -162,5 +167,6 @@ def build_agent(name: str, config: Optional[str] = None,
     if name == 'model':
         if config is None:
             raise ValueError('--agent model needs CONFIG')
-        return build_model_agent(config, checkpoint, device)
+        return build_model_agent(config, checkpoint, device,
+                                 backend=backend, onnx_path=onnx_path)
     raise ValueError(f'unknown agent {name!r}; known: {list(AGENT_NAMES)}')

@@ -235,6 +235,8 @@ class RunSettings:
         routes_file: the route file. specs: its routes.
         agent: agent name (see :data:`~.agents.AGENT_NAMES`).
         config, checkpoint, device: for ``agent='model'``.
+        backend, onnx_path: how the model runs (``AgentSettings``' fields
+            of the same names, docs/carla.md#inference-backends).
         seeds, repetitions: the runs and repetitions per run.
         out_dir: results folder. resume: continue existing files.
         workers: processes (1: in this process). record: videos + PNGs.
@@ -246,6 +248,8 @@ class RunSettings:
     config: Optional[str] = None
     checkpoint: Optional[str] = None
     device: str = 'cpu'
+    backend: str = 'eager'
+    onnx_path: Optional[str] = None
     seeds: Sequence[int] = (0, )
     repetitions: int = 1
     out_dir: str = 'work_dirs/closed_loop'
@@ -262,7 +266,8 @@ def results_path(settings: RunSettings, seed: int) -> str:
 def _factory(settings: RunSettings) -> Callable:
     from .agents import build_agent
     return lambda: build_agent(settings.agent, settings.config,
-                               settings.checkpoint, settings.device)
+                               settings.checkpoint, settings.device,
+                               settings.backend, settings.onnx_path)
 
 
 def _run_task(settings: RunSettings, seed: int, index: int) -> Dict:
