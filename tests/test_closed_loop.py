@@ -546,3 +546,19 @@ def test_recorded_waypoints_are_drawn_where_the_sdc_has_them():
     RouteRecorder._draw_waypoints(img, pred, 256, 64.0)
     rows, cols = np.nonzero(img[..., 0])
     assert abs(rows.mean() - 64) < 1.5 and abs(cols.mean() - 64) < 1.5
+
+
+@pytest.mark.slow
+def test_make_route_sets_rewrites_the_tracked_set(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+    repo = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location(
+        'make_route_sets', repo / 'tools/make_route_sets.py')
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    assert tool.main([str(tmp_path), '--sets', 'synth_short']) == 0
+    assert (tmp_path / 'synth_short.xml').read_bytes() == \
+        (repo / 'configs/routes/synth_short.xml').read_bytes()
+    assert capsys.readouterr().out.startswith(
+        f'{tmp_path / "synth_short.xml"}: 12 routes, dense length 124-269 m')

@@ -1,5 +1,5 @@
 <routes>
-  <!-- synth_long: written by python -m skge_mm.evaluation.closed_loop.route_sets; format in docs/closed_loop_routes.md -->
+  <!-- synth_long: written by python tools/make_route_sets.py; format in docs/closed_loop_routes.md -->
   <route id="0" town="Synth201" map_seed="201" vehicles="32" walkers="40">
     <waypoint x="108.753" y="118.250" z="0.000" />
     <waypoint x="58.250" y="128.000" z="0.000" />

@@ -1,5 +1,5 @@
 <routes>
-  <!-- synth_short: written by python -m skge_mm.evaluation.closed_loop.route_sets; format in docs/closed_loop_routes.md -->
+  <!-- synth_short: written by python tools/make_route_sets.py; format in docs/closed_loop_routes.md -->
   <route id="0" town="Synth101" map_seed="101" vehicles="20" walkers="24">
     <waypoint x="73.076" y="1.750" z="0.000" />
     <waypoint x="128.000" y="1.750" z="0.000" />

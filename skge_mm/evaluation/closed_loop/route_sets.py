@@ -1,21 +1,18 @@
 """Generates the tracked route sets ``configs/routes/synth_*.xml``.
 
-Run ``python -m skge_mm.evaluation.closed_loop.route_sets configs/routes``
-to rewrite them (the output is the same for the same code: everything is
-drawn from fixed seeds). Each route is a random lane walk on its town
-(turns, straights, any junction control), with keypoints at the start, 3 m
-after every junction and at the end, and scenarios placed on it without
-overlapping (docs/closed_loop_routes.md).
+``python tools/make_route_sets.py configs/routes`` rewrites them (the
+same files for the same code: everything is drawn from fixed seeds).
+Each route is a random lane walk on its town (turns, straights, any
+junction control), with keypoints at the start, 3 m after every junction
+and at the end, and scenarios placed on it without overlapping
+(docs/closed_loop_routes.md).
 """
-import argparse
-import os.path as osp
-import sys
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence
 
 import numpy as np
 
 from ...datasets.synthetic.scenarios import ScenarioSpec
-from .routes import RouteFileError, RouteSpec, check_route, town, write_routes
+from .routes import RouteFileError, RouteSpec, check_route, town
 
 #: name → (routes, length range m, map seeds, vehicles, walkers,
 #: scenarios per route)
@@ -129,27 +126,3 @@ def make_route_set(name: str, seed: int = 0) -> List[RouteSpec]:
         turn += n
         specs.append(spec)
     return specs
-
-
-def main(argv: Optional[List[str]] = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('out_dir', help='folder for synth_*.xml')
-    parser.add_argument('--sets', nargs='+', default=sorted(ROUTE_SETS))
-    args = parser.parse_args(argv)
-    for name in args.sets:
-        specs = make_route_set(name)
-        path = osp.join(args.out_dir, f'{name}.xml')
-        write_routes(path, specs, comment=(
-            f'{name}: written by python -m '
-            'skge_mm.evaluation.closed_loop.route_sets; format in '
-            'docs/closed_loop_routes.md'))
-        lengths = [check_route(s).length for s in specs]
-        kinds: Tuple = tuple(sc.type for s in specs for sc in s.scenarios)
-        print(f'{path}: {len(specs)} routes, dense length '
-              f'{min(lengths):.0f}-{max(lengths):.0f} m, scenarios '
-              f'{ {k: kinds.count(k) for k in SCENARIO_ORDER} }')
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -28,6 +28,7 @@ from ...datasets.synthetic.lanes import LaneGraph, RouteError
 from ...datasets.synthetic.road_map import RoadMap
 from ...datasets.synthetic.scenarios import (SCENARIO_TYPES, ScenarioError,
                                              ScenarioSpec)
+from ...engine.plain_checkpoint import atomic_write_text
 
 
 class RouteFileError(ValueError):
@@ -187,7 +188,8 @@ def check_route(spec: RouteSpec, source: str = '<routes>') -> Polyline:
 
 def write_routes(path: str, specs: Sequence[RouteSpec],
                  comment: Optional[str] = None) -> None:
-    """Write route specs as a route file (numbers with 3 decimals)."""
+    """Write route specs as a route file (numbers with 3 decimals),
+    atomically."""
     root = ET.Element('routes')
     if comment:
         root.append(ET.Comment(f' {comment} '))
@@ -206,7 +208,4 @@ def write_routes(path: str, specs: Sequence[RouteSpec],
             attrs.update({k: f'{v:g}' for k, v in sc.params.items()})
             ET.SubElement(elem, 'scenario', attrs)
     ET.indent(root)
-    ET.ElementTree(root).write(path, encoding='unicode',
-                               xml_declaration=False)
-    with open(path, 'a') as f:
-        f.write('\n')
+    atomic_write_text(ET.tostring(root, encoding='unicode') + '\n', path)
