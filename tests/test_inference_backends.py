@@ -58,6 +58,15 @@ def fresh_batch(model, sample):
     return batch_of(model, copy.deepcopy(sample))
 
 
+def eager_prediction(model, sample):
+    """The model's own predict-mode output for a fresh batch of ``sample``.
+    """
+    batch = fresh_batch(model, sample)
+    with torch.no_grad():
+        return model(batch['inputs'], batch['data_samples'],
+                     mode='predict')[0]
+
+
 @pytest.fixture
 def tiny_config(tmp_path):
     """A config file of the tiny x13 (what AgentSettings.config names)."""
@@ -105,10 +114,7 @@ def test_default_agent_runs_eager_without_a_startup_check(
     assert type(agent.inference).__name__ == 'EagerBackend'
     assert agent.inference.model is model
     pred = agent.predict(copy.deepcopy(sample))
-    batch = fresh_batch(model, sample)
-    with torch.no_grad():
-        want = model(batch['inputs'], batch['data_samples'],
-                     mode='predict')[0]
+    want = eager_prediction(model, sample)
     for key in PRED_KEYS:
         assert torch.equal(pred.get(key), want.get(key)), key
     agent.destroy()
@@ -324,10 +330,7 @@ def test_onnx_backend_matches_eager(model, sample, onnx_file):
     assert parity.max_abs <= PARITY_ATOL
     assert [d.name for d in parity.continuous][:2] == ['seg', 'waypoints']
     got = backend(fresh_batch(model, sample))[0]
-    batch = fresh_batch(model, sample)
-    with torch.no_grad():
-        want = model(batch['inputs'], batch['data_samples'],
-                     mode='predict')[0]
+    want = eager_prediction(model, sample)
     _assert_predictions_close(got, want, PARITY_ATOL)
     assert got.pred_waypoints.dtype == torch.float32
 
@@ -399,10 +402,7 @@ def test_compile_backend_matches_eager(model, sample):
     assert backend.parity.passed and backend.parity.max_abs <= PARITY_ATOL
     assert hasattr(compiled_model.rgb_encoder, '_orig_mod')
     got = backend(fresh_batch(model, sample))[0]
-    batch = fresh_batch(model, sample)
-    with torch.no_grad():
-        want = model(batch['inputs'], batch['data_samples'],
-                     mode='predict')[0]
+    want = eager_prediction(model, sample)
     _assert_predictions_close(got, want, PARITY_ATOL)
 
 
