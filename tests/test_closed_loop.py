@@ -376,7 +376,7 @@ def test_cli_results_round_trip_and_bad_routes(tmp_path, capsys):
                    f'{blocker} is not a folder')
 
 
-def test_model_agent_gets_the_runs_inference_backend(monkeypatch):
+def test_model_agent_gets_the_runs_backend_and_control_option(monkeypatch):
     from skge_mm.agents import model_loading, skge_agent
     from skge_mm.evaluation.closed_loop.runner import RunSettings, _factory
     seen = []
@@ -387,11 +387,12 @@ def test_model_agent_gets_the_runs_inference_backend(monkeypatch):
                         seen.append((settings, model)))
     settings = RunSettings(routes_file='r.xml', specs=[], agent='model',
                            config='configs/x13/x13.py', backend='onnx',
-                           onnx_path='x13.onnx')
+                           onnx_path='x13.onnx', control_option='pid_only')
     _factory(settings)()  # the agent's constructor calls setup
     (agent_settings, model), = seen
-    assert (agent_settings.backend, agent_settings.onnx_path, model) == (
-        'onnx', 'x13.onnx', 'the model')
+    assert (agent_settings.backend, agent_settings.onnx_path,
+            agent_settings.control_option, model) == (
+        'onnx', 'x13.onnx', 'pid_only', 'the model')
 
 
 def test_same_seed_same_record():

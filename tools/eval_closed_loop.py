@@ -12,6 +12,8 @@ Examples::
     python tools/eval_closed_loop.py configs/x13/x13.py work_dirs/x13.pth \
         --routes configs/routes/synth_short.xml --backend onnx \
         --onnx work_dirs/x13.onnx     # tools/export_onnx.py wrote it
+    python tools/eval_closed_loop.py configs/x13/x13.py work_dirs/x13.pth \
+        --routes configs/routes/synth_short.xml --control-option pid_only
 
 CONFIG and CHECKPOINT (``none``: random weights) are needed only for
 ``--agent model``. Writes ``OUT/results_seed<S>.json`` (leaderboard-1.0
@@ -26,6 +28,7 @@ import os.path as osp
 import sys
 from typing import List, Optional
 
+from skge_mm.agents.control_fusion import FUSION_MODES
 from skge_mm.agents.inference_backends import INFERENCE_BACKENDS
 from skge_mm.evaluation.closed_loop import (AGENT_NAMES, RouteFileError,
                                             RunSettings, evaluate, load_routes,
@@ -68,6 +71,11 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     parser.add_argument('--onnx', default=None, metavar='FILE',
                         help='the .onnx file of tools/export_onnx.py for '
                         '--backend onnx (same checkpoint)')
+    parser.add_argument('--control-option', choices=FUSION_MODES,
+                        default='one_of',
+                        help='how the model agent fuses its PID and MLP '
+                        'controls (docs/evaluation.md#driving-agent); '
+                        'default one_of')
     parser.add_argument('--no-progress', action='store_true')
     return parser.parse_args(argv)
 
@@ -103,7 +111,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     settings = RunSettings(
         routes_file=args.routes, specs=specs, agent=agent,
         config=args.config, checkpoint=checkpoint, device=args.device,
-        backend=args.backend, onnx_path=args.onnx, seeds=args.seeds,
+        backend=args.backend, onnx_path=args.onnx,
+        control_option=args.control_option, seeds=args.seeds,
         repetitions=args.repetitions, out_dir=args.out, resume=args.resume,
         workers=args.workers, record=args.record,
         progress=not args.no_progress)
@@ -119,6 +128,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     summary.update(routes=args.routes, agent=agent, config=args.config,
                    checkpoint=checkpoint,
                    backend=args.backend if agent == 'model' else None,
+                   control_option=(args.control_option if agent == 'model'
+                                   else None),
                    results={str(k): v for k, v in out['files'].items()})
     write_json_atomic(osp.join(args.out, 'summary.json'), summary)
     label = f'{agent} {osp.basename(args.routes)}'

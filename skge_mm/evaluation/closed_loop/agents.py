@@ -156,7 +156,8 @@ def build_model_agent(config: str, checkpoint: Optional[str],
 
 def build_agent(name: str, config: Optional[str] = None,
                 checkpoint: Optional[str] = None, device: str = 'cpu',
-                backend: str = 'eager', onnx_path: Optional[str] = None):
+                backend: str = 'eager', onnx_path: Optional[str] = None,
+                control_option: str = 'one_of'):
     """A fresh agent by name (one per route, as the leaderboard does)."""
     if name == 'expert':
         return ExpertAgent()
@@ -168,5 +169,6 @@ def build_agent(name: str, config: Optional[str] = None,
         if config is None:
             raise ValueError('--agent model needs CONFIG')
         return build_model_agent(config, checkpoint, device,
+                                 control_option=control_option,
                                  backend=backend, onnx_path=onnx_path)
     raise ValueError(f'unknown agent {name!r}; known: {list(AGENT_NAMES)}')

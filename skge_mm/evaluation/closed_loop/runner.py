@@ -237,6 +237,9 @@ class RunSettings:
         config, checkpoint, device: for ``agent='model'``.
         backend, onnx_path: how the model runs (``AgentSettings``' fields
             of the same names, docs/carla.md#inference-backends).
+        control_option: the model agent's PID / MLP fusion
+            (``AgentSettings.control_option``,
+            docs/evaluation.md#driving-agent).
         seeds, repetitions: the runs and repetitions per run.
         out_dir: results folder. resume: continue existing files.
         workers: processes (1: in this process). record: videos + PNGs.
@@ -250,6 +253,7 @@ class RunSettings:
     device: str = 'cpu'
     backend: str = 'eager'
     onnx_path: Optional[str] = None
+    control_option: str = 'one_of'
     seeds: Sequence[int] = (0, )
     repetitions: int = 1
     out_dir: str = 'work_dirs/closed_loop'
@@ -267,7 +271,8 @@ def _factory(settings: RunSettings) -> Callable:
     from .agents import build_agent
     return lambda: build_agent(settings.agent, settings.config,
                                settings.checkpoint, settings.device,
-                               settings.backend, settings.onnx_path)
+                               settings.backend, settings.onnx_path,
+                               settings.control_option)
 
 
 def _run_task(settings: RunSettings, seed: int, index: int) -> Dict:
