@@ -19,13 +19,12 @@ frame; nothing is judged.
         --dtype fp16 --batch-size 8 --compile --json
 """
 import argparse
-import json
 import sys
 from typing import Dict, List, Optional
 
 from skge_mm.benchmarking import (BenchmarkSettings, benchmark_table,
-                                  route_logs_to_stderr, run_benchmarks,
-                                  variants_for)
+                                  print_report, route_logs_to_stderr,
+                                  run_benchmarks, variants_for)
 from skge_mm.utils import cli
 
 
@@ -104,12 +103,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     except (ValueError, RuntimeError) as exc:
         raise cli.CLIError('benchmark', cli.one_line(exc)) from None
     references = {k: v for ref in args.reference for k, v in ref.items()}
-    table = benchmark_table(report, references)
-    if args.json:
-        print(table, file=sys.stderr)
-        print(json.dumps(report, indent=2))
-    else:
-        print(table)
+    print_report(benchmark_table(report, references), report, args.json)
     return 0
 
 

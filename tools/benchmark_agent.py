@@ -28,7 +28,6 @@ ONNX Runtime or C++ compiler, or a backend that fails its parity check.
 """
 import argparse
 import dataclasses
-import json
 import os
 import os.path as osp
 import sys
@@ -43,7 +42,7 @@ from prettytable import PrettyTable
 from skge_mm.agents import (INFERENCE_BACKENDS, PARITY_ATOL, AgentSettings,
                             SKGEAgent, Track, batch_of, build_driving_model,
                             startup_sample, x13_sensor_rig)
-from skge_mm.benchmarking import route_logs_to_stderr
+from skge_mm.benchmarking import print_report, route_logs_to_stderr
 from skge_mm.benchmarking.timing import device_name, summary_ms
 from skge_mm.utils import cli
 
@@ -295,12 +294,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     report['results'] = [backend_result(a, args.warmup) for a in agents]
     for agent in agents:
         agent.destroy()
-    table = agent_table(report)
-    if args.json:
-        print(table, file=sys.stderr)
-        print(json.dumps(report, indent=2))
-    else:
-        print(table)
+    print_report(agent_table(report), report, args.json)
     return 0
 
 

@@ -21,11 +21,10 @@ pad in a different order and the check fails, naming the cause.
         configs/skge/swin-t_s14_bev_mmseg.py --window-size 7   # exits 1
 """
 import argparse
-import json
 import sys
 from typing import List, Optional
 
-from skge_mm.benchmarking import route_logs_to_stderr
+from skge_mm.benchmarking import print_report, route_logs_to_stderr
 from skge_mm.utils import cli
 from skge_mm.verification import compare_xlib, xlib_table
 
@@ -71,10 +70,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     except ValueError as exc:
         raise cli.CLIError(f'{args.config_a}, {args.config_b}',
                            cli.one_line(exc)) from None
-    if args.json:
-        print(json.dumps(report.to_dict(), indent=2))
-    else:
-        print(xlib_table(report))
+    print_report(xlib_table(report), report.to_dict(), args.json)
     return 0 if report.passed else 1
 
 
