@@ -9,6 +9,7 @@ uses a stand-in leaderboard_evaluator.py that writes results files.
 import importlib.util
 import json
 import os
+import re
 import shlex
 import subprocess
 import sys
@@ -486,6 +487,25 @@ def test_script_dry_run_and_errors_through_bash(installs, tmp_path):
     assert done.returncode == 2
     assert done.stderr.strip().startswith('error: CARLA_ROOT: not set')
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_script_stops_when_a_server_it_waits_for_exits(installs):
+    """--start-carla with a CARLA that exits at once: one error line naming
+    the port and the process, exit 1, no leaderboard run."""
+    env = dict(os.environ, SKGE_PYTHON=sys.executable,
+               LEADERBOARD_PYTHON=sys.executable, **installs['env'])
+    done = subprocess.run(
+        ['bash', str(SCRIPT), *_plan_args(installs)[1:], '--preset',
+         'town05_short', '--start-carla'],
+        env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1, done.stderr
+    errors = [line for line in done.stderr.splitlines()
+              if line.startswith('error:')]
+    assert len(errors) == 1 and re.match(
+        r'error: CARLA port 2000: its process \(pid \d+\) exited; see ',
+        errors[0]), done.stderr
+    assert 'running:' not in done.stderr
 
 
 STUB_EVALUATOR = '''"""Stand-in leaderboard 2.x: one record per route."""

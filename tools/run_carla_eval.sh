@@ -64,17 +64,17 @@ start_bg() {  # start_bg COMMAND LOG: a server in its own process group
     echo "started (pid $!): $1" >&2
 }
 
-wait_port() {  # wait_port PORT SECONDS PID: until it accepts connections
-    local port="$1" left="$2" pid="$3"
-    until (exec 3<>"/dev/tcp/127.0.0.1/$port") 2>/dev/null; do
+wait_until() {  # wait_until WHAT SECONDS PID TEST...: until TEST succeeds
+    local what="$1" left="$2" pid="$3"
+    shift 3
+    until "$@" 2>/dev/null; do
         if ! kill -0 "$pid" 2>/dev/null; then
-            echo "error: port $port: its server (pid $pid) exited; see" \
+            echo "error: $what: its process (pid $pid) exited; see" \
                  "$LOG_DIR" >&2
             exit 1
         fi
         if [ "$left" -le 0 ]; then
-            echo "error: port $port: nothing listening after waiting;" \
-                 "see $LOG_DIR" >&2
+            echo "error: $what: not ready after waiting; see $LOG_DIR" >&2
             exit 1
         fi
         sleep 1
@@ -82,22 +82,8 @@ wait_port() {  # wait_port PORT SECONDS PID: until it accepts connections
     done
 }
 
-wait_file() {  # wait_file FILE SECONDS PID: until the server wrote it
-    local file="$1" left="$2" pid="$3"
-    until [ -s "$file" ]; do
-        if ! kill -0 "$pid" 2>/dev/null; then
-            echo "error: model server (pid $pid) exited; see" \
-                 "$LOG_DIR" >&2
-            exit 1
-        fi
-        if [ "$left" -le 0 ]; then
-            echo "error: $file: model server not ready in time; see" \
-                 "$LOG_DIR" >&2
-            exit 1
-        fi
-        sleep 1
-        left=$((left - 1))
-    done
+port_open() {  # port_open PORT: something accepts connections on it
+    (exec 3<>"/dev/tcp/127.0.0.1/$1") 2>/dev/null
 }
 
 WAIT_S="${CARLA_WAIT%.*}"
@@ -107,7 +93,8 @@ for i in "${!CARLA_CMDS[@]}"; do
     CARLA_PIDS[$i]="$!"
 done
 for i in "${!CARLA_CMDS[@]}"; do
-    wait_port "${CARLA_PORTS[$i]}" "$WAIT_S" "${CARLA_PIDS[$i]}"
+    wait_until "CARLA port ${CARLA_PORTS[$i]}" "$WAIT_S" \
+        "${CARLA_PIDS[$i]}" port_open "${CARLA_PORTS[$i]}"
 done
 for i in "${!SERVE_CMDS[@]}"; do
     rm -f "${SERVE_READY[$i]}"
@@ -115,7 +102,8 @@ for i in "${!SERVE_CMDS[@]}"; do
     SERVE_PIDS[$i]="$!"
 done
 for i in "${!SERVE_CMDS[@]}"; do  # the port file: model loaded, listening
-    wait_file "${SERVE_READY[$i]}" "$SERVE_WAIT" "${SERVE_PIDS[$i]}"
+    wait_until "model server ${SERVE_READY[$i]}" "$SERVE_WAIT" \
+        "${SERVE_PIDS[$i]}" test -s "${SERVE_READY[$i]}"
 done
 
 status=0
