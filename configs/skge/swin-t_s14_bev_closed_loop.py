@@ -2,7 +2,7 @@
 # driving in the built-in world (docs/evaluation.md#closed-loop): the
 # expert's closed-loop-physics routes of
 # ../_base_/datasets/closed_loop_train.py and x13's schedule, bounded to 1
-# epoch.
+# epoch (45 min at one thread on a 2-core CPU, next to the x13 run).
 _base_ = [
     '../_base_/models/skge_swin_bev.py',
     '../_base_/datasets/closed_loop_train.py',

@@ -1,8 +1,8 @@
 # x13 (./x13.py's model) trained for closed-loop driving in the built-in
 # world (docs/evaluation.md#closed-loop): the expert's closed-loop-physics
 # routes of ../_base_/datasets/closed_loop_train.py and x13's schedule,
-# bounded to 1 epoch (180 iterations of batch 4: 40 min on a
-# shared, heavily loaded 2-core CPU).
+# bounded to 1 epoch (180 iterations of batch 4: 31 min at one thread on a
+# 2-core CPU, next to the SKGE-Swin-T run).
 _base_ = [
     '../_base_/models/x13.py',
     '../_base_/datasets/closed_loop_train.py',
