@@ -23,8 +23,8 @@ import sys
 from typing import Dict, List, Optional
 
 from skge_mm.benchmarking import (BenchmarkSettings, benchmark_table,
-                                  print_report, route_logs_to_stderr,
-                                  run_benchmarks, variants_for)
+                                  route_logs_to_stderr, run_benchmarks,
+                                  variants_for)
 from skge_mm.utils import cli
 
 
@@ -103,7 +103,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     except (ValueError, RuntimeError) as exc:
         raise cli.CLIError('benchmark', cli.one_line(exc)) from None
     references = {k: v for ref in args.reference for k, v in ref.items()}
-    print_report(benchmark_table(report, references), report, args.json)
+    cli.print_report(benchmark_table(report, references), report, args.json)
     return 0
 
 

@@ -42,7 +42,7 @@ from prettytable import PrettyTable
 from skge_mm.agents import (INFERENCE_BACKENDS, PARITY_ATOL, AgentSettings,
                             SKGEAgent, Track, batch_of, build_driving_model,
                             startup_sample, x13_sensor_rig)
-from skge_mm.benchmarking import print_report, route_logs_to_stderr
+from skge_mm.benchmarking import route_logs_to_stderr
 from skge_mm.benchmarking.timing import device_name, summary_ms
 from skge_mm.utils import cli
 
@@ -294,7 +294,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     report['results'] = [backend_result(a, args.warmup) for a in agents]
     for agent in agents:
         agent.destroy()
-    print_report(agent_table(report), report, args.json)
+    cli.print_report(agent_table(report), report, args.json)
     return 0
 
 

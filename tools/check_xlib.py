@@ -24,7 +24,7 @@ import argparse
 import sys
 from typing import List, Optional
 
-from skge_mm.benchmarking import print_report, route_logs_to_stderr
+from skge_mm.benchmarking import route_logs_to_stderr
 from skge_mm.utils import cli
 from skge_mm.verification import compare_xlib, xlib_table
 
@@ -70,7 +70,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     except ValueError as exc:
         raise cli.CLIError(f'{args.config_a}, {args.config_b}',
                            cli.one_line(exc)) from None
-    print_report(xlib_table(report), report.to_dict(), args.json)
+    cli.print_report(xlib_table(report), report.to_dict(), args.json)
     return 0 if report.passed else 1
 
 

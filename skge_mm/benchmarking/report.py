@@ -1,5 +1,4 @@
 """The benchmark table (prettytable) and the tools' console output."""
-import json
 import logging
 import sys
 from typing import Dict, List, Mapping, Optional
@@ -85,16 +84,6 @@ def benchmark_table(report: Dict,
                      "given; their x time is against the first config's "
                      'ms per frame')
     return '\n'.join([table.get_string()] + notes)
-
-
-def print_report(table: str, report: Dict, as_json: bool) -> None:
-    """A tool's result: the table on stdout, or with ``--json`` the table on
-    stderr and ``report`` as indented JSON on stdout (nothing else there)."""
-    if as_json:
-        print(table, file=sys.stderr)
-        print(json.dumps(report, indent=2))
-    else:
-        print(table)
 
 
 def route_logs_to_stderr() -> None:

@@ -65,13 +65,14 @@ API:
 import argparse
 import contextlib
 import functools
+import json
 import math
 import os
 import os.path as osp
 import re
 import sys
 import tempfile
-from typing import Callable, Iterator, List, Optional
+from typing import Callable, Dict, Iterator, List, Optional
 
 #: exit status of every expected failure (argparse's too)
 EXIT_CODE = 2
@@ -117,6 +118,16 @@ class CLIKeyError(CLIError, KeyError):
     """
 
     __str__ = Exception.__str__  # not KeyError's quoted repr
+
+
+def print_report(table: str, report: Dict, as_json: bool) -> None:
+    """A tool's result: the table on stdout, or with ``--json`` the table on
+    stderr and ``report`` as indented JSON on stdout (nothing else there)."""
+    if as_json:
+        print(table, file=sys.stderr)
+        print(json.dumps(report, indent=2))
+    else:
+        print(table)
 
 
 def one_line(text: str) -> str:
