@@ -83,7 +83,7 @@ wait_until() {  # wait_until WHAT SECONDS PID TEST...: until TEST succeeds
 }
 
 port_open() {  # port_open PORT: something accepts connections on it
-    (exec 3<>"/dev/tcp/127.0.0.1/$1") 2>/dev/null
+    (exec 3<>"/dev/tcp/127.0.0.1/$1")
 }
 
 WAIT_S="${CARLA_WAIT%.*}"
