@@ -74,21 +74,12 @@ import sys
 import tempfile
 from typing import Callable, Dict, Iterator, List, Optional
 
-#: exit status of every expected failure (argparse's too)
-EXIT_CODE = 2
+from .atomic_write import atomic_output  # noqa: F401  (the tools use it)
+from .errors import EXIT_CODE, ExpectedError, one_line
 
 
-class CLIError(Exception):
-    """An expected failure of a tool: ``error: <where>: <what>``.
-
-    Args:
-        where: the file, or the option / config field, at fault.
-        what: what is wrong, in one line.
-    """
-
-    def __init__(self, where: str, what: str) -> None:
-        self.where, self.what = str(where), str(what)
-        super().__init__(f'{self.where}: {self.what}')
+class CLIError(ExpectedError):
+    """An expected failure of a tool: ``error: <where>: <what>``."""
 
 
 class CLIExit(SystemExit):
@@ -130,11 +121,6 @@ def print_report(table: str, report: Dict, as_json: bool) -> None:
         print(table)
 
 
-def one_line(text: str) -> str:
-    """``text`` with every run of whitespace (newlines too) as one space."""
-    return ' '.join(str(text).split())
-
-
 def _first_sentence(err: BaseException, limit: int = 200) -> str:
     text = err.args[0] if isinstance(err, KeyError) and err.args else err
     text = one_line(text)
@@ -165,7 +151,7 @@ def registry_message(err: BaseException) -> Optional[str]:
 
 def expected_message(err: BaseException) -> Optional[str]:
     """``<where>: <what>`` of an expected failure, ``None`` for a bug."""
-    if isinstance(err, CLIError):
+    if isinstance(err, ExpectedError):
         return one_line(err)
     message = registry_message(err)
     if message is not None:
@@ -458,40 +444,6 @@ def check_folder_name(base: str, name: str, field: str) -> str:
         raise CLIError(field, f'{name!r} is not a folder name inside {base} '
                        "(no '/', '..' or absolute paths)")
     return name
-
-
-@contextlib.contextmanager
-def atomic_output(path: str) -> Iterator[str]:
-    """A temporary path next to ``path``; renamed to it on success.
-
-    The temporary file is ``.<stem>.<pid>.tmp<ext>`` in the same folder.
-    On an exception the temporary file (and any folder this created) is
-    removed and ``path`` keeps its old content, so a failed run leaves no
-    partial output.
-    """
-    folder = osp.dirname(osp.abspath(path))
-    created = []
-    probe = folder
-    while not osp.exists(probe):
-        created.append(probe)
-        probe = osp.dirname(probe)
-    os.makedirs(folder, exist_ok=True)
-    stem, ext = osp.splitext(osp.basename(path))
-    # the extension is kept: writers such as cv2.imwrite choose by it
-    tmp = osp.join(folder, f'.{stem}.{os.getpid()}.tmp{ext}')
-    try:
-        yield tmp
-        if osp.exists(tmp):
-            with open(tmp, 'rb+') as f:
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-    finally:
-        if osp.lexists(tmp):
-            os.remove(tmp)
-        if not osp.exists(path):
-            for made in created:  # innermost first
-                with contextlib.suppress(OSError):
-                    os.rmdir(made)
 
 
 @contextlib.contextmanager

@@ -1,0 +1,29 @@
+"""The one base class of every expected failure.
+
+A domain error (a malformed results file, a corrupt checkpoint, a route
+file that cannot be read, a setting out of range) derives from
+:class:`ExpectedError`; the tools print it as one line
+``error: <where>: <what>`` and exit with status 2, while any other
+exception is a bug and keeps its traceback. Pure Python, imports nothing.
+"""
+
+#: exit status of every expected failure (argparse's too)
+EXIT_CODE = 2
+
+
+class ExpectedError(Exception):
+    """An expected failure: ``<where>: <what>``.
+
+    Args:
+        where: the file, or the option / config field, at fault.
+        what: what is wrong, in one line.
+    """
+
+    def __init__(self, where: str, what: str) -> None:
+        self.where, self.what = str(where), str(what)
+        super().__init__(f'{self.where}: {self.what}')
+
+
+def one_line(text) -> str:
+    """``text`` with every run of whitespace (newlines too) as one space."""
+    return ' '.join(str(text).split())
