@@ -1,22 +1,19 @@
 """skge_mm: SKGE-Swin and x13 end-to-end driving models for OpenMMLab.
 
-Importing this package first installs, only where the compiled ``mmcv._ext``
-cannot be imported (mmcv-lite), a stand-in for it so that mmsegmentation's
-models import; then it registers every component into mmseg's registries.
+Importing this package is cheap (no torch, no mmseg), so every tool prints
+``--help`` at once. It only puts a finder for mmcv's compiled extension at
+the end of the import path: where ``mmcv._ext`` cannot be found
+(mmcv-lite), importing it yields a stand-in whose ops raise, so that
+mmsegmentation's models import.
+
+Components are registered into mmseg's registries by importing
+:mod:`skge_mm.registration` (configs do it through
+``custom_imports = dict(imports=['skge_mm.registration'])``, which
+``configs/_base_/default_runtime.py`` sets).
 """
-from .utils.mmcv_ext_fallback import install_mmcv_ext_standin
+from .utils.mmcv_ext_fallback import install_mmcv_ext_finder
 from .version import __version__, version_info
 
-install_mmcv_ext_standin()  # must run before anything imports mmseg
-
-from .utils.env_check import check_mmcv_version  # noqa: E402
-
-check_mmcv_version()
-
-from . import (agents, datasets, engine, evaluation,  # noqa: E402,F401,E501
-               models, structures, testing, visualization)
-from .engine.plain_checkpoint import register_numpy_safe_globals  # noqa: E402
-
-register_numpy_safe_globals()
+install_mmcv_ext_finder()  # before anything imports mmseg
 
 __all__ = ['__version__', 'version_info']

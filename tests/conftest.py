@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-import skge_mm  # noqa: F401  (installs the mmcv._ext stand-in, registers all)
+import skge_mm.registration  # noqa: F401  (mmcv._ext stand-in, registers all)
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(

@@ -27,8 +27,9 @@ def probe_config(tmp_path: Path) -> Path:
     cfg = tmp_path / 'toy_probe.py'
     cfg.write_text(
         f"_base_ = [{str(TOY_CONFIG)!r}]\n"
-        "custom_imports = dict(imports=['skge_mm', 'dist_train_probe'],\n"
-        "                      allow_failed_imports=False)\n"
+        "custom_imports = dict(\n"
+        "    imports=['skge_mm.registration', 'dist_train_probe'],\n"
+        "    allow_failed_imports=False)\n"
         "custom_hooks = [dict(type='PlainCheckpointHook'),\n"
         "                dict(type='RankProbeHook')]\n"
         "train_cfg = dict(max_epochs=2)\n")
@@ -45,8 +46,9 @@ def mgn_config(tmp_path: Path) -> Path:
     cfg = tmp_path / 'mgn_probe.py'
     cfg.write_text(
         f"_base_ = [{str(TOY_CONFIG)!r}]\n"
-        "custom_imports = dict(imports=['skge_mm', 'dist_train_probe'],\n"
-        "                      allow_failed_imports=False)\n"
+        "custom_imports = dict(\n"
+        "    imports=['skge_mm.registration', 'dist_train_probe'],\n"
+        "    allow_failed_imports=False)\n"
         "model = dict(_delete_=True, type='TwoTaskToy', loss_balancer=dict(\n"
         f"    type='MGNBalancer', mode='x13', weight_lr={MGN_LR}))\n"
         "train_dataloader = dict(\n"

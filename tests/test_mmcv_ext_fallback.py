@@ -65,7 +65,7 @@ _FAKE_REAL_EXT = textwrap.dedent('''
             pass
 
     sys.meta_path.insert(0, RealExtFinder())
-    import skge_mm
+    import skge_mm.registration  # noqa: F401
     from skge_mm.utils import is_standin_installed
     ext = sys.modules['mmcv._ext']
     assert getattr(ext, 'REAL_COMPILED_EXT', False), 'real _ext was replaced'

@@ -23,7 +23,7 @@ from mmengine.logging import print_log
 from mmengine.registry import init_default_scope
 from mmseg.registry import DATASETS
 
-import skge_mm  # noqa: F401  (registers the components)
+import skge_mm.registration  # noqa: F401  (registers the components)
 from skge_mm.datasets.synthetic import SyntheticWorld, make_synthetic_dataset
 from skge_mm.utils import cli
 

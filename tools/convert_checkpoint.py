@@ -71,7 +71,7 @@ def build_model(config: str) -> torch.nn.Module:
     """The model of ``config`` (random weights; nothing is downloaded)."""
     from mmseg.registry import MODELS
 
-    import skge_mm  # noqa: F401  (registers the modules)
+    import skge_mm.registration  # noqa: F401  (registers the modules)
     init_default_scope('mmseg')
     cfg = cli.load_config(config)
     with cli.building(config):

@@ -28,8 +28,6 @@ on stderr, and no ONNX file written.
 import sys
 from typing import List, Optional
 
-from mmengine.config import DictAction
-
 from skge_mm.deploy import (DEFAULT_FRAMES, DEFAULT_OPSET, EXPORTERS,
                             PARITY_SPLITS, ExportFailedError, export_driver,
                             format_parity)
@@ -60,7 +58,8 @@ def parse_args(argv: Optional[List[str]] = None):
                         help='static batch size of the graph')
     parser.add_argument('--seed', type=cli.non_negative_int, default=0,
                         help='seed of the random weights and noise inputs')
-    parser.add_argument('--cfg-options', nargs='+', action=DictAction,
+    parser.add_argument('--cfg-options', nargs='+',
+                        action=cli.CfgOptionsAction,
                         help='override config settings, e.g. '
                         'val_dataloader.dataset.data_root=DATA')
     return parser.parse_args(argv)

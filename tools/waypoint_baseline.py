@@ -16,7 +16,7 @@ from mmengine.config import Config
 from mmengine.registry import init_default_scope
 from mmseg.registry import DATASETS
 
-import skge_mm  # noqa: F401  (registers the datasets)
+import skge_mm.registration  # noqa: F401  (registers the datasets)
 from skge_mm.utils import cli
 
 

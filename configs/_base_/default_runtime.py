@@ -1,7 +1,8 @@
 # Runtime shared by every config: registry scope, plugin import, hooks,
 # logging, visualisation, environment and seed.
 default_scope = 'mmseg'
-custom_imports = dict(imports=['skge_mm'], allow_failed_imports=False)
+custom_imports = dict(
+    imports=['skge_mm.registration'], allow_failed_imports=False)
 
 env_cfg = dict(
     cudnn_benchmark=False,

@@ -1,41 +1,38 @@
-"""CARLA leaderboard agent: sensors → driving model → PID/MLP fusion."""
-from .agent_settings import AgentSettings, load_agent_settings
-from .control_fusion import (FUSION_MODES, X13_LWS, ControlFusion, Controls,
-                             FusionResult, control_weights_from_lws,
-                             prepare_mlp_controls)
-from .fail_safe import (UnsafeInputError, camera_sizes, check_frame,
-                        check_prediction, check_readings)
-from .inference_backends import (INFERENCE_BACKENDS, PARITY_ATOL,
-                                 BackendParity, BackendParityError,
-                                 InferenceBackend, InferenceBackendError,
-                                 batch_of, build_inference_backend,
-                                 startup_sample)
-from .leaderboard_base import LEADERBOARD_AVAILABLE, AutonomousAgent, Track
-from .model_loading import build_driving_model
-from .pid import SPEED_GAINS, TURN_GAINS, PIDController, PIDOutput, WaypointPID
-from .route_planner import (GPS_SCALE, RoadOption, RoutePlanner,
-                            downsample_route, gps_to_metres, road_option_value)
-from .sensor_input import (CarlaSensorDecoder, ModelInputBuilder, SensorFrame,
-                           SensorInputError, bgra_depth_to_metres, bgra_to_rgb,
-                           local_target, x13_sensor_rig)
-from .skge_agent import SKGEAgent, get_entry_point
-from .vehicle_control import (CARLA_AVAILABLE, PlainVehicleControl,
-                              make_vehicle_control)
+"""CARLA leaderboard agent: sensors → driving model → PID/MLP fusion.
 
-__all__ = [
-    'AgentSettings', 'load_agent_settings', 'FUSION_MODES', 'X13_LWS',
-    'ControlFusion', 'Controls', 'FusionResult', 'control_weights_from_lws',
-    'prepare_mlp_controls', 'UnsafeInputError', 'camera_sizes',
-    'check_frame', 'check_prediction', 'check_readings',
-    'INFERENCE_BACKENDS', 'PARITY_ATOL', 'BackendParity',
-    'BackendParityError', 'InferenceBackend', 'InferenceBackendError',
-    'batch_of', 'build_inference_backend', 'startup_sample',
-    'LEADERBOARD_AVAILABLE', 'AutonomousAgent',
-    'Track', 'build_driving_model', 'SPEED_GAINS', 'TURN_GAINS',
-    'PIDController', 'PIDOutput', 'WaypointPID', 'GPS_SCALE', 'RoadOption',
-    'RoutePlanner', 'downsample_route', 'gps_to_metres', 'road_option_value',
-    'CarlaSensorDecoder', 'ModelInputBuilder', 'SensorFrame',
-    'SensorInputError', 'bgra_depth_to_metres', 'bgra_to_rgb', 'local_target',
-    'x13_sensor_rig', 'SKGEAgent', 'get_entry_point', 'CARLA_AVAILABLE',
-    'PlainVehicleControl', 'make_vehicle_control'
-]
+Names are imported from their modules on first use
+(:mod:`skge_mm.utils.lazy_exports`)."""
+from skge_mm.utils.lazy_exports import lazy_exports
+
+__getattr__, __all__ = lazy_exports(__name__, {
+    '.agent_settings': [
+        'AgentSettings', 'load_agent_settings'],
+    '.control_fusion': [
+        'FUSION_MODES', 'X13_LWS', 'ControlFusion', 'Controls', 'FusionResult',
+        'control_weights_from_lws', 'prepare_mlp_controls'],
+    '.fail_safe': [
+        'UnsafeInputError', 'camera_sizes', 'check_frame', 'check_prediction',
+        'check_readings'],
+    '.inference_backends': [
+        'INFERENCE_BACKENDS', 'PARITY_ATOL', 'BackendParity',
+        'BackendParityError', 'InferenceBackend', 'InferenceBackendError',
+        'batch_of', 'build_inference_backend', 'startup_sample'],
+    '.leaderboard_base': [
+        'LEADERBOARD_AVAILABLE', 'AutonomousAgent', 'Track'],
+    '.model_loading': [
+        'build_driving_model'],
+    '.pid': [
+        'SPEED_GAINS', 'TURN_GAINS', 'PIDController', 'PIDOutput',
+        'WaypointPID'],
+    '.route_planner': [
+        'GPS_SCALE', 'RoadOption', 'RoutePlanner', 'downsample_route',
+        'gps_to_metres', 'road_option_value'],
+    '.sensor_input': [
+        'CarlaSensorDecoder', 'ModelInputBuilder', 'SensorFrame',
+        'SensorInputError', 'bgra_depth_to_metres', 'bgra_to_rgb',
+        'local_target', 'x13_sensor_rig'],
+    '.skge_agent': [
+        'SKGEAgent', 'get_entry_point'],
+    '.vehicle_control': [
+        'CARLA_AVAILABLE', 'PlainVehicleControl', 'make_vehicle_control'],
+})

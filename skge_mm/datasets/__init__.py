@@ -1,17 +1,23 @@
-"""skge_mm.datasets: the TransFuser / x13 CARLA data and its pipeline."""
-from .carla_io import CarlaDataError
-from .carla_transfuser_dataset import CarlaTransFuserDataset
-from .ego_frame import to_ego_frame
-from .synthetic import SyntheticWorld, make_synthetic_dataset
-from .synthetic_carla_dataset import (SyntheticCarlaDataset,
-                                      ensure_synthetic_data)
-from .transforms import (CarlaCenterCrop, CenterCrop256, LidarToHistogram,
-                         LoadCarlaDepth, LoadCarlaLidar, LoadCarlaRGB,
-                         LoadCarlaSemantic, PackDrivingInputs)
+"""skge_mm.datasets: the TransFuser / x13 CARLA data and its pipeline.
 
-__all__ = ['CarlaTransFuserDataset', 'SyntheticCarlaDataset',
-           'SyntheticWorld', 'make_synthetic_dataset', 'ensure_synthetic_data',
-           'CarlaDataError', 'to_ego_frame',
-           'LoadCarlaRGB', 'LoadCarlaDepth', 'LoadCarlaSemantic',
-           'LoadCarlaLidar', 'CarlaCenterCrop', 'CenterCrop256',
-           'LidarToHistogram', 'PackDrivingInputs']
+Names are imported from their modules on first use
+(:mod:`skge_mm.utils.lazy_exports`).
+"""
+from skge_mm.utils.lazy_exports import lazy_exports
+
+__getattr__, __all__ = lazy_exports(__name__, {
+    '.carla_io': [
+        'CarlaDataError'],
+    '.carla_transfuser_dataset': [
+        'CarlaTransFuserDataset'],
+    '.ego_frame': [
+        'to_ego_frame'],
+    '.synthetic': [
+        'SyntheticWorld', 'make_synthetic_dataset'],
+    '.synthetic_carla_dataset': [
+        'SyntheticCarlaDataset', 'ensure_synthetic_data'],
+    '.transforms': [
+        'CarlaCenterCrop', 'CenterCrop256', 'LidarToHistogram',
+        'LoadCarlaDepth', 'LoadCarlaLidar', 'LoadCarlaRGB',
+        'LoadCarlaSemantic', 'PackDrivingInputs'],
+})

@@ -1,11 +1,18 @@
 """Training-loop extensions: hooks, the MGN loss balancer, checkpoints,
-random states."""
-from .hooks import ExactResumeHook, PlainCheckpointHook
-from .mgn import MGNBalancer
-from .plain_checkpoint import (UnsafeCheckpointError, from_plain,
-                               safe_torch_load, to_plain)
-from .rng_state import capture_rng_state, restore_rng_state, seed_worker
+random states.
 
-__all__ = ['ExactResumeHook', 'MGNBalancer', 'PlainCheckpointHook',
-           'UnsafeCheckpointError', 'capture_rng_state', 'from_plain',
-           'restore_rng_state', 'safe_torch_load', 'seed_worker', 'to_plain']
+Names are imported from their modules on first use
+(:mod:`skge_mm.utils.lazy_exports`).
+"""
+from skge_mm.utils.lazy_exports import lazy_exports
+
+__getattr__, __all__ = lazy_exports(__name__, {
+    '.hooks': [
+        'ExactResumeHook', 'PlainCheckpointHook'],
+    '.mgn': [
+        'MGNBalancer'],
+    '.plain_checkpoint': [
+        'UnsafeCheckpointError', 'from_plain', 'safe_torch_load', 'to_plain'],
+    '.rng_state': [
+        'capture_rng_state', 'restore_rng_state', 'seed_worker'],
+})

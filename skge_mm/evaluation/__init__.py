@@ -1,11 +1,13 @@
-"""skge_mm.evaluation: metrics and CARLA leaderboard scoring."""
-from .leaderboard import (DrivingScoreResult, InfractionPenalties,
-                          LeaderboardFormatError, compute_driving_score,
-                          load_results, parse_results)
-from .metrics import DrivingMetric, DrivingScore
+"""skge_mm.evaluation: metrics and CARLA leaderboard scoring.
 
-__all__ = [
-    'DrivingMetric', 'DrivingScore', 'DrivingScoreResult',
-    'InfractionPenalties', 'LeaderboardFormatError', 'compute_driving_score',
-    'load_results', 'parse_results'
-]
+Names are imported from their modules on first use
+(:mod:`skge_mm.utils.lazy_exports`)."""
+from skge_mm.utils.lazy_exports import lazy_exports
+
+__getattr__, __all__ = lazy_exports(__name__, {
+    '.leaderboard': [
+        'DrivingScoreResult', 'InfractionPenalties', 'LeaderboardFormatError',
+        'compute_driving_score', 'load_results', 'parse_results'],
+    '.metrics': [
+        'DrivingMetric', 'DrivingScore'],
+})

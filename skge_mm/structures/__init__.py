@@ -1,13 +1,18 @@
-"""Data structures shared by datasets, models and metrics."""
-from .carla_classes import (CARLA_CLASSES, CARLA_PALETTE, EXTRA_TAG_BASE,
-                            NUM_SEG_CLASSES)
-from .driving_data_sample import DrivingDataSample
-from .driving_targets import (TARGET_FIELDS, has_driving_gt, sample_fields,
-                              sample_name, stack_driving_targets, stack_values)
-from .seg_tags import map_extra_tags, tags_to_onehot
+"""Data structures shared by datasets, models and metrics.
 
-__all__ = ['DrivingDataSample', 'CARLA_CLASSES', 'CARLA_PALETTE',
-           'NUM_SEG_CLASSES', 'EXTRA_TAG_BASE', 'map_extra_tags',
-           'tags_to_onehot', 'TARGET_FIELDS', 'has_driving_gt',
-           'sample_fields', 'sample_name', 'stack_driving_targets',
-           'stack_values']
+Names are imported from their modules on first use
+(:mod:`skge_mm.utils.lazy_exports`).
+"""
+from skge_mm.utils.lazy_exports import lazy_exports
+
+__getattr__, __all__ = lazy_exports(__name__, {
+    '.carla_classes': [
+        'CARLA_CLASSES', 'CARLA_PALETTE', 'EXTRA_TAG_BASE', 'NUM_SEG_CLASSES'],
+    '.driving_data_sample': [
+        'DrivingDataSample'],
+    '.driving_targets': [
+        'TARGET_FIELDS', 'has_driving_gt', 'sample_fields', 'sample_name',
+        'stack_driving_targets', 'stack_values'],
+    '.seg_tags': [
+        'map_extra_tags', 'tags_to_onehot'],
+})

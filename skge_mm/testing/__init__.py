@@ -1,5 +1,13 @@
-"""Tiny registered components and made-up batches for tests and the demo."""
-from .driving_batch import fake_driving_batch
-from .toy_driving import ToyWaypointDataset, ToyWaypointRegressor
+"""Tiny registered components and made-up batches for tests and the demo.
 
-__all__ = ['ToyWaypointDataset', 'ToyWaypointRegressor', 'fake_driving_batch']
+Names are imported from their modules on first use
+(:mod:`skge_mm.utils.lazy_exports`).
+"""
+from skge_mm.utils.lazy_exports import lazy_exports
+
+__getattr__, __all__ = lazy_exports(__name__, {
+    '.driving_batch': [
+        'fake_driving_batch'],
+    '.toy_driving': [
+        'ToyWaypointDataset', 'ToyWaypointRegressor'],
+})

@@ -1,25 +1,27 @@
-"""Utilities: environment checks and the mmcv-lite fallback."""
-from .env_check import check_mmcv_version
-from .mmcv_ext_fallback import (MMCVOpUnavailable, install_mmcv_ext_standin,
-                                is_standin_installed)
-from .tensor_compare import (DiscreteDiff, TensorDiff, diff_table,
-                             discrete_diff, judged_failures, seg_argmax_flips,
-                             tensor_diff)
+"""The ground floor: errors, the atomic writer, CLI helpers, environment
+checks and the mmcv-lite fallback. Importing it loads neither torch nor
+mmengine; each name below is imported from its module on first use."""
+from importlib import import_module
 
-__all__ = ['MMCVOpUnavailable', 'check_mmcv_version',
-           'install_mmcv_ext_standin', 'is_standin_installed']
-__all__ += ['DiscreteDiff', 'TensorDiff', 'diff_table', 'discrete_diff',
-            'judged_failures', 'seg_argmax_flips', 'tensor_diff']
+#: public name -> module of this package that defines it
+_LAZY = dict(
+    MMCVOpUnavailable='mmcv_ext_fallback',
+    install_mmcv_ext_standin='mmcv_ext_fallback',
+    is_standin_installed='mmcv_ext_fallback',
+    check_mmcv_version='env_check',
+    DiscreteDiff='tensor_compare', TensorDiff='tensor_compare',
+    diff_table='tensor_compare', discrete_diff='tensor_compare',
+    judged_failures='tensor_compare', seg_argmax_flips='tensor_compare',
+    tensor_diff='tensor_compare',
+    CheckpointLoadError='checkpoint_loading',
+    load_checkpoint_strict='checkpoint_loading')
 
-#: loaded on first use (they import mmengine / mmseg, which must wait for
-#: the mmcv fallback): the tools' one-line errors and strict loading
-_LAZY = dict(CheckpointLoadError='checkpoint_loading',
-             load_checkpoint_strict='checkpoint_loading')
-__all__ += ['CheckpointLoadError', 'load_checkpoint_strict']
+__all__ = sorted(_LAZY)
 
 
 def __getattr__(name):
     if name in _LAZY:
-        from importlib import import_module
         return getattr(import_module(f'.{_LAZY[name]}', __name__), name)
+    if name in ('cli', 'atomic_write', 'errors', 'runner_config'):
+        return import_module(f'.{name}', __name__)
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -223,42 +223,33 @@ def tool_main(func: Optional[Callable] = None, *, return_code: bool = False):
 _CFG_KEY = re.compile(r'^[A-Za-z_][\w-]*(\.[\w-]+)*$')
 
 
-def _cfg_options_action(base):
-    """mmengine's ``DictAction`` with each ``KEY=VALUE`` checked first."""
+class CfgOptionsAction(argparse.Action):
+    """``--cfg-options KEY=VALUE ...``: mmengine's ``DictAction`` (imported
+    only when the option is used), with each entry checked first."""
 
-    class CfgOptionsAction(base):
-
-        def __call__(self, parser, namespace, values, option_string=None):
-            for item in values if isinstance(values, list) else [values]:
-                key, sep, _ = str(item).partition('=')
-                if not sep or not _CFG_KEY.match(key):
-                    raise argparse.ArgumentError(
-                        self, f'{item!r} is not KEY=VALUE with a dotted '
-                        'config key, e.g. train_cfg.max_epochs=2')
-            try:
-                super().__call__(parser, namespace, values, option_string)
-            except (ValueError, TypeError, AssertionError) as err:
+    def __call__(self, parser, namespace, values, option_string=None):
+        from mmengine.config import DictAction
+        for item in values if isinstance(values, list) else [values]:
+            key, sep, _ = str(item).partition('=')
+            if not sep or not _CFG_KEY.match(key):
                 raise argparse.ArgumentError(
-                    self, f'cannot parse {values!r}: '
-                    f'{_first_sentence(err)}') from None
-
-    return CfgOptionsAction
+                    self, f'{item!r} is not KEY=VALUE with a dotted '
+                    'config key, e.g. train_cfg.max_epochs=2')
+        parse = DictAction(self.option_strings, self.dest, nargs=self.nargs)
+        try:
+            parse(parser, namespace, values, option_string)
+        except (ValueError, TypeError, AssertionError) as err:
+            raise argparse.ArgumentError(
+                self, f'cannot parse {values!r}: '
+                f'{_first_sentence(err)}') from None
 
 
 class ArgumentParser(argparse.ArgumentParser):
     """``argparse.ArgumentParser`` whose errors are one line.
 
     ``error: <option>: <what>`` on stderr, then :class:`CLIExit` (status 2,
-    as argparse). An argument using mmengine's ``DictAction`` (the
-    ``--cfg-options`` of every tool) gets its entries checked.
+    as argparse). ``--cfg-options`` takes ``action=CfgOptionsAction``.
     """
-
-    def add_argument(self, *args, **kwargs):
-        from mmengine.config import DictAction
-        action = kwargs.get('action')
-        if isinstance(action, type) and issubclass(action, DictAction):
-            kwargs['action'] = _cfg_options_action(action)
-        return super().add_argument(*args, **kwargs)
 
     def error(self, message: str):
         message = one_line(message)

@@ -10,6 +10,7 @@ with the op's name and how to get full mmcv. A real ``mmcv._ext`` is never
 replaced.
 """
 import importlib
+import importlib.abc
 import importlib.machinery
 import sys
 import types
@@ -91,3 +92,34 @@ def install_mmcv_ext_standin() -> Optional[types.ModuleType]:
     if mmcv_pkg is not None:
         setattr(mmcv_pkg, '_ext', module)
     return module
+
+
+class _StandInFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Last entry of ``sys.meta_path``: reached for ``mmcv._ext`` only when
+    no other finder has it (mmcv-lite), and then gives the stand-in.
+
+    Installing the finder costs nothing: mmcv (which imports torch) is not
+    imported until something imports ``mmcv.ops``.
+    """
+
+    def find_spec(self, fullname, path=None, target=None):
+        if fullname != STANDIN_NAME:
+            return None
+        return importlib.machinery.ModuleSpec(STANDIN_NAME, loader=self)
+
+    def create_module(self, spec):
+        module = _StandInExtModule(
+            STANDIN_NAME, 'skge_mm stand-in for the compiled mmcv extension')
+        module.import_error = ('ModuleNotFoundError: the installed mmcv has '
+                               'no compiled extension (mmcv-lite)')
+        return module
+
+    def exec_module(self, module) -> None:
+        module.__spec__ = importlib.machinery.ModuleSpec(STANDIN_NAME,
+                                                         loader=None)
+
+
+def install_mmcv_ext_finder() -> None:
+    """Put :class:`_StandInFinder` last on ``sys.meta_path`` (once)."""
+    if not any(isinstance(f, _StandInFinder) for f in sys.meta_path):
+        sys.meta_path.append(_StandInFinder())

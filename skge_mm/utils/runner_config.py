@@ -3,17 +3,18 @@ tools/test.py."""
 import argparse
 import os
 import os.path as osp
-from typing import Optional, Sequence
-
-from mmengine.config import Config, DictAction
+from typing import TYPE_CHECKING, Optional, Sequence
 
 from skge_mm.utils import cli
+
+if TYPE_CHECKING:
+    from mmengine.config import Config
 
 
 def load_runner_config(config: str,
                        work_dir: Optional[str] = None,
                        cfg_options: Optional[dict] = None,
-                       launcher: str = 'none') -> Config:
+                       launcher: str = 'none') -> 'Config':
     """Read ``config``, apply ``--cfg-options`` and the work-dir priority.
 
     The work dir is the CLI's ``work_dir`` if given, else the config's
@@ -40,7 +41,7 @@ def add_runner_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         '--cfg-options',
         nargs='+',
-        action=DictAction,
+        action=cli.CfgOptionsAction,
         help='override settings in the config, e.g. '
         'train_cfg.max_epochs=2 "model.bev_encoder.backbone.arch=base"')
     parser.add_argument(
@@ -80,7 +81,7 @@ def _dataset_summary(dataset: dict) -> str:
     return text
 
 
-def format_run_summary(cfg: Config,
+def format_run_summary(cfg: 'Config',
                        splits: Sequence[str] = ('train', 'val', 'test'),
                        schedule: bool = True,
                        world_size: int = 1) -> str:

@@ -1,13 +1,23 @@
-"""A small deterministic driving simulator writing the TransFuser layout."""
-from .expert import Expert, PIDController, RoutePlanner
-from .renderer import Renderer
-from .road_map import RoadMap
-from .sensors import LidarSensor, PinholeCamera
-from .vehicle import VehicleControl
-from .world import Observation, SyntheticWorld
-from .writer import SyntheticRoute, make_synthetic_dataset
+"""A small deterministic driving simulator writing the TransFuser layout.
 
-__all__ = ['SyntheticWorld', 'Observation', 'VehicleControl', 'RoadMap',
-           'Renderer', 'PinholeCamera', 'LidarSensor', 'Expert',
-           'PIDController', 'RoutePlanner', 'SyntheticRoute',
-           'make_synthetic_dataset']
+Names are imported from their modules on first use
+(:mod:`skge_mm.utils.lazy_exports`).
+"""
+from skge_mm.utils.lazy_exports import lazy_exports
+
+__getattr__, __all__ = lazy_exports(__name__, {
+    '.expert': [
+        'Expert', 'PIDController', 'RoutePlanner'],
+    '.renderer': [
+        'Renderer'],
+    '.road_map': [
+        'RoadMap'],
+    '.sensors': [
+        'LidarSensor', 'PinholeCamera'],
+    '.vehicle': [
+        'VehicleControl'],
+    '.world': [
+        'Observation', 'SyntheticWorld'],
+    '.writer': [
+        'SyntheticRoute', 'make_synthetic_dataset'],
+})

@@ -1,22 +1,24 @@
-"""Closed-loop driving in the built-in world, scored as leaderboard 1.0."""
-from .agents import (AGENT_NAMES, BrakeAgent, ExpertAgent, ScriptedAgent,
-                     StraightAgent, build_agent, build_model_agent)
-from .criteria import RouteCriteria, TrafficEvent, route_timeout
-from .routes import (RouteFileError, RouteSpec, check_route, dense_route,
-                     load_routes, write_routes)
-from .runner import (RouteResult, RunSettings, evaluate, global_plan,
-                     run_route, summarise, summary_table)
-from .sensor_rig import SensorRig, SensorSetupError
-from .statistics import (INFRACTION_KEYS, ResultsFile, global_record,
-                         route_record, write_json_atomic)
+"""Closed-loop driving in the built-in world, scored as leaderboard 1.0.
 
-__all__ = [
-    'AGENT_NAMES', 'BrakeAgent', 'ExpertAgent', 'ScriptedAgent',
-    'StraightAgent', 'build_agent', 'build_model_agent', 'RouteCriteria',
-    'TrafficEvent', 'route_timeout', 'RouteFileError', 'RouteSpec',
-    'check_route', 'dense_route', 'load_routes', 'write_routes',
-    'RouteResult', 'RunSettings', 'evaluate', 'global_plan', 'run_route',
-    'summarise', 'summary_table', 'SensorRig', 'SensorSetupError',
-    'INFRACTION_KEYS', 'ResultsFile', 'global_record', 'route_record',
-    'write_json_atomic'
-]
+Names are imported from their modules on first use
+(:mod:`skge_mm.utils.lazy_exports`)."""
+from skge_mm.utils.lazy_exports import lazy_exports
+
+__getattr__, __all__ = lazy_exports(__name__, {
+    '.agents': [
+        'AGENT_NAMES', 'BrakeAgent', 'ExpertAgent', 'ScriptedAgent',
+        'StraightAgent', 'build_agent', 'build_model_agent'],
+    '.criteria': [
+        'RouteCriteria', 'TrafficEvent', 'route_timeout'],
+    '.routes': [
+        'RouteFileError', 'RouteSpec', 'check_route', 'dense_route',
+        'load_routes', 'write_routes'],
+    '.runner': [
+        'RouteResult', 'RunSettings', 'evaluate', 'global_plan', 'run_route',
+        'summarise', 'summary_table'],
+    '.sensor_rig': [
+        'SensorRig', 'SensorSetupError'],
+    '.statistics': [
+        'INFRACTION_KEYS', 'ResultsFile', 'global_record', 'route_record',
+        'write_json_atomic'],
+})
