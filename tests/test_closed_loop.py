@@ -19,6 +19,7 @@ from skge_mm.evaluation.closed_loop import write_routes
 from skge_mm.evaluation.closed_loop.routes import town
 from skge_mm.evaluation.leaderboard import (InfractionPenalties, parse_results,
                                             route_penalty)
+from skge_mm.structures.infractions import INFRACTIONS
 
 MAP_SEED = 101
 XYZ = r'\(x=-?[\d.]+, y=-?[\d.]+, z=0\.0\)'
@@ -160,7 +161,7 @@ def test_outside_route_lanes_share():
     record = result.record
     (message, ) = _only(record, 'outside_route_lanes')
     event = [e for e in result.events
-             if e.type == C.OUTSIDE_ROUTE_LANES_INFRACTION][0]
+             if e.type == INFRACTIONS['outside_route_lanes'].event][0]
     pct = event.data['percentage']
     assert 0 < pct < 100
     assert message == ('Agent went outside its route lanes for about '
@@ -227,11 +228,13 @@ def test_a_crashing_agent_gives_agent_crashed(bad):
 def test_status_precedence():
     def ev(kind):
         return TrafficEvent(kind, kind.lower())
+    dev = INFRACTIONS['route_dev'].event
+    blocked = INFRACTIONS['vehicle_blocked'].event
     status = [route_record('R', 0, events, timed_out, 10.0, 1.0, 1.0)[
         'status'] for events, timed_out in (
-            ([ev(C.ROUTE_DEVIATION), ev(C.VEHICLE_BLOCKED)], True),
-            ([ev(C.ROUTE_DEVIATION)], True), ([], True),
-            ([ev(C.ROUTE_COMPLETED), ev(C.VEHICLE_BLOCKED)], True))]
+            ([ev(dev), ev(blocked)], True),
+            ([ev(dev)], True), ([], True),
+            ([ev(C.ROUTE_COMPLETED), ev(blocked)], True))]
     assert status == ['Failed - Agent got blocked',
                       'Failed - Agent deviated from the route',
                       'Failed - Agent timed out', 'Completed']

@@ -20,7 +20,7 @@ import pytest
 
 from skge_mm.agents.agent_settings import AgentSettings, load_agent_settings
 from skge_mm.evaluation import carla_runs
-from skge_mm.evaluation.closed_loop.statistics import INFRACTION_KEYS
+from skge_mm.evaluation.closed_loop.statistics import record_keys
 from skge_mm.evaluation.leaderboard import compute_driving_score
 
 REPO = Path(__file__).resolve().parents[1]
@@ -263,7 +263,7 @@ def _records(ids, reps=1, route_length=141.4213562373095):
             out.append(dict(
                 index=pos * reps + rep, route_id=f'RouteScenario_{rid}',
                 status='Failed - Agent got blocked',
-                infractions={k: [] for k in INFRACTION_KEYS},
+                infractions={k: [] for k in record_keys()},
                 scores=dict(score_route=rc, score_penalty=0.5,
                             score_composed=rc * 0.5),
                 meta=dict(route_length=route_length, duration_game=1.0,

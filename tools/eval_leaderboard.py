@@ -20,6 +20,7 @@ from typing import List, Optional
 from skge_mm.evaluation.leaderboard import (PER_KM_MODES,
                                             LeaderboardFormatError,
                                             compute_driving_score, full_report)
+from skge_mm.structures.infractions import INFRACTIONS
 from skge_mm.utils import cli
 
 
@@ -32,8 +33,9 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
         help='recompute each route\'s infraction penalty from its infraction '
         'lists instead of using the stored per-route scores')
     parser.add_argument(
-        '--stop-penalty', type=cli.fraction, default=0.8,
-        help='factor per stop infraction with --recompute (default 0.8; '
+        '--stop-penalty', type=cli.fraction, default=None,
+        help='factor per stop infraction with --recompute (default '
+        f'{INFRACTIONS["stop_infraction"].penalty:g}, the leaderboard\'s; '
         'TF-2022 local runs used 1.0)')
     parser.add_argument(
         '--per-km', choices=PER_KM_MODES, default='lb2020',

@@ -1,13 +1,35 @@
-"""Data structures shared by datasets, models and metrics."""
-from .carla_classes import (CARLA_CLASSES, CARLA_PALETTE, EXTRA_TAG_BASE,
-                            NUM_SEG_CLASSES)
-from .driving_data_sample import DrivingDataSample
-from .driving_targets import (TARGET_FIELDS, has_driving_gt, sample_fields,
-                              sample_name, stack_driving_targets, stack_values)
-from .seg_tags import map_extra_tags, tags_to_onehot
+"""Data structures shared by datasets, models and metrics.
 
-__all__ = ['DrivingDataSample', 'CARLA_CLASSES', 'CARLA_PALETTE',
-           'NUM_SEG_CLASSES', 'EXTRA_TAG_BASE', 'map_extra_tags',
-           'tags_to_onehot', 'TARGET_FIELDS', 'has_driving_gt',
-           'sample_fields', 'sample_name', 'stack_driving_targets',
-           'stack_values']
+The names below load from their modules on first use, so that a pure-Python
+module of this package (``skge_mm.structures.infractions``, the infraction
+table) imports without torch.
+"""
+import importlib
+
+#: exported name → its module in this package
+_EXPORTS = {
+    'CARLA_CLASSES': 'carla_classes', 'CARLA_PALETTE': 'carla_classes',
+    'EXTRA_TAG_BASE': 'carla_classes', 'NUM_SEG_CLASSES': 'carla_classes',
+    'DrivingDataSample': 'driving_data_sample',
+    'TARGET_FIELDS': 'driving_targets', 'has_driving_gt': 'driving_targets',
+    'sample_fields': 'driving_targets', 'sample_name': 'driving_targets',
+    'stack_driving_targets': 'driving_targets',
+    'stack_values': 'driving_targets', 'map_extra_tags': 'seg_tags',
+    'tags_to_onehot': 'seg_tags'
+}
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    value = getattr(importlib.import_module(f'.{module}', __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
+__all__ = list(_EXPORTS)

@@ -7,8 +7,8 @@ from .routes import (RouteFileError, RouteSpec, check_route, dense_route,
 from .runner import (RouteResult, RunSettings, evaluate, global_plan,
                      run_route, summarise, summary_table)
 from .sensor_rig import SensorRig, SensorSetupError
-from .statistics import (INFRACTION_KEYS, ResultsFile, global_record,
-                         route_record, write_json_atomic)
+from .statistics import (ResultsFile, global_record, record_keys, route_record,
+                         write_json_atomic)
 
 __all__ = [
     'AGENT_NAMES', 'BrakeAgent', 'ExpertAgent', 'ScriptedAgent',
@@ -17,6 +17,6 @@ __all__ = [
     'check_route', 'dense_route', 'load_routes', 'write_routes',
     'RouteResult', 'RunSettings', 'evaluate', 'global_plan', 'run_route',
     'summarise', 'summary_table', 'SensorRig', 'SensorSetupError',
-    'INFRACTION_KEYS', 'ResultsFile', 'global_record', 'route_record',
+    'record_keys', 'ResultsFile', 'global_record', 'route_record',
     'write_json_atomic'
 ]

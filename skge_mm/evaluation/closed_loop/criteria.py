@@ -18,18 +18,13 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from ...datasets.synthetic.geometry import Polyline
+from ...structures.infractions import INFRACTIONS
 
-# event types (names of CARLA scenario_runner's TrafficEventType)
+# event types of route completion (names of CARLA scenario_runner's
+# TrafficEventType); an infraction's event type, message and penalty are its
+# declaration's (skge_mm.structures.infractions)
 ROUTE_COMPLETION = 'ROUTE_COMPLETION'
 ROUTE_COMPLETED = 'ROUTE_COMPLETED'
-OUTSIDE_ROUTE_LANES_INFRACTION = 'OUTSIDE_ROUTE_LANES_INFRACTION'
-COLLISION_STATIC = 'COLLISION_STATIC'
-COLLISION_VEHICLE = 'COLLISION_VEHICLE'
-COLLISION_PEDESTRIAN = 'COLLISION_PEDESTRIAN'
-TRAFFIC_LIGHT_INFRACTION = 'TRAFFIC_LIGHT_INFRACTION'
-STOP_INFRACTION = 'STOP_INFRACTION'
-ROUTE_DEVIATION = 'ROUTE_DEVIATION'
-VEHICLE_BLOCKED = 'VEHICLE_BLOCKED'
 
 #: leaderboard timeout: 0.8 s per metre of dense route plus 5 s
 SECONDS_GIVEN_PER_METERS, INITIAL_SECONDS_DELAY = 0.8, 5.0
@@ -47,6 +42,16 @@ class TrafficEvent:
 
 def _xyz(x: float, y: float, z: float = 0.0) -> str:
     return f'(x={round(x, 3)}, y={round(y, 3)}, z={round(z, 3)})'
+
+
+def infraction_event(key: str, data: Dict,
+                     where: Optional[Tuple[float, float]] = None,
+                     **fields) -> TrafficEvent:
+    """An event of the infraction declared under ``key``: its event type
+    and its message template filled with ``fields``."""
+    infraction = INFRACTIONS[key]
+    return TrafficEvent(infraction.event, infraction.message.format(**fields),
+                        data, where)
 
 
 def route_timeout(route: Polyline) -> int:
@@ -202,14 +207,12 @@ class OutsideRouteLanesTest(Criterion):
     def terminate(self, world) -> None:
         if self.wrong_distance > 0:
             percentage = self.wrong_distance / self.total_distance * 100
-            self.events.append(TrafficEvent(
-                OUTSIDE_ROUTE_LANES_INFRACTION,
-                'Agent went outside its route lanes for about {} meters '
-                '({}% of the completed route)'.format(
-                    round(self.wrong_distance, 3), round(percentage, 2)),
-                {'percentage': percentage,
-                 'distance': self.wrong_distance},
-                where=self.stretches[0] if self.stretches else None))
+            self.events.append(infraction_event(
+                'outside_route_lanes',
+                {'percentage': percentage, 'distance': self.wrong_distance},
+                self.stretches[0] if self.stretches else None,
+                distance=round(self.wrong_distance, 3),
+                percentage=round(percentage, 2)))
 
 
 class CollisionTest(Criterion):
@@ -246,19 +249,18 @@ class CollisionTest(Criterion):
         type_id = contact.type_id
         if ('static' in type_id or 'traffic' in type_id) and \
                 'sidewalk' not in type_id:
-            kind = COLLISION_STATIC
+            key = 'collisions_layout'
         elif 'vehicle' in type_id:
-            kind = COLLISION_VEHICLE
+            key = 'collisions_vehicle'
         elif 'walker' in type_id:
-            kind = COLLISION_PEDESTRIAN
+            key = 'collisions_pedestrian'
         else:
             return
         x, y = float(loc[0]), float(loc[1])
-        self.events.append(TrafficEvent(
-            kind, 'Agent collided against object with type={} and id={} '
-            'at {}'.format(type_id, contact.actor_id, _xyz(x, y)),
-            {'type': type_id, 'id': contact.actor_id, 'x': x, 'y': y,
-             'z': 0.0}, where=(x, y)))
+        self.events.append(infraction_event(
+            key, {'type': type_id, 'id': contact.actor_id, 'x': x, 'y': y,
+                  'z': 0.0}, (x, y), type=type_id, id=contact.actor_id,
+            at=_xyz(x, y)))
         self.test_status = 'FAILURE'
         self.collision_time = time
         self.registered.append(loc.copy())
@@ -312,13 +314,11 @@ class RunningRedLightTest(Criterion):
             if _crossing(tail_close, tail_far, approach.stop_point + side,
                          approach.stop_point - side):
                 pole = world.map.boxes.centres[approach.box - 1]
-                self.events.append(TrafficEvent(
-                    TRAFFIC_LIGHT_INFRACTION,
-                    'Agent ran a red light {} at {}'.format(
-                        light_id, _xyz(pole[0], pole[1])),
-                    {'id': light_id, 'x': float(pole[0]),
-                     'y': float(pole[1]), 'z': 0.0},
-                    where=(float(ego.x), float(ego.y))))
+                self.events.append(infraction_event(
+                    'red_light', {'id': light_id, 'x': float(pole[0]),
+                                  'y': float(pole[1]), 'z': 0.0},
+                    (float(ego.x), float(ego.y)), id=light_id,
+                    at=_xyz(pole[0], pole[1])))
                 self.test_status = 'FAILURE'
                 self.last_red_light_id = light_id
                 break
@@ -391,12 +391,11 @@ class RunningStopTest(Criterion):
             if not self.stop_completed and self.affected_by_stop:
                 stop_id = world.control_id(self.target)
                 pole = world.map.boxes.centres[self.target.box - 1]
-                self.events.append(TrafficEvent(
-                    STOP_INFRACTION, 'Agent ran a stop with id={} at '
-                    '{}'.format(stop_id, _xyz(pole[0], pole[1])),
-                    {'id': stop_id, 'x': float(pole[0]),
-                     'y': float(pole[1]), 'z': 0.0},
-                    where=(float(world.ego.x), float(world.ego.y))))
+                self.events.append(infraction_event(
+                    'stop_infraction', {'id': stop_id, 'x': float(pole[0]),
+                                        'y': float(pole[1]), 'z': 0.0},
+                    (float(world.ego.x), float(world.ego.y)), id=stop_id,
+                    at=_xyz(pole[0], pole[1])))
                 self.test_status = 'FAILURE'
             self.target = None
             self.stop_completed = False
@@ -448,10 +447,9 @@ class InRouteTest(Criterion):
             self.current_index = closest
         if off_route:
             x, y = float(loc[0]), float(loc[1])
-            self.events.append(TrafficEvent(
-                ROUTE_DEVIATION,
-                'Agent deviated from the route at {}'.format(_xyz(x, y)),
-                {'x': x, 'y': y, 'z': 0.0}, where=(x, y)))
+            self.events.append(infraction_event(
+                'route_dev', {'x': x, 'y': y, 'z': 0.0}, (x, y),
+                at=_xyz(x, y)))
             self.test_status = 'FAILURE'
             return 'FAILURE'
         return 'RUNNING'
@@ -475,10 +473,9 @@ class ActorSpeedAboveThresholdTest(Criterion):
             if time - self.time_last_valid_state > self.max_time:
                 self.test_status = 'FAILURE'
                 x, y = float(world.ego.x), float(world.ego.y)
-                self.events.append(TrafficEvent(
-                    VEHICLE_BLOCKED,
-                    'Agent got blocked at {}'.format(_xyz(x, y)),
-                    {'x': x, 'y': y, 'z': 0.0}, where=(x, y)))
+                self.events.append(infraction_event(
+                    'vehicle_blocked', {'x': x, 'y': y, 'z': 0.0}, (x, y),
+                    at=_xyz(x, y)))
         else:
             self.time_last_valid_state = time
         if self.test_status == 'FAILURE':

@@ -15,18 +15,11 @@ import cv2
 import numpy as np
 
 from ...datasets.synthetic.road_map import ROAD, ROADLINE, SIDEWALK, STOPLINE
+from ...structures.infractions import event_note
 from .criteria import ROUTE_COMPLETED, ROUTE_COMPLETION
 
 _GROUND = {ROAD: (70, 70, 76), ROADLINE: (200, 200, 190),
            SIDEWALK: (150, 148, 140), STOPLINE: (235, 235, 235)}
-_SHORT = dict(COLLISION_STATIC='layout collision',
-              COLLISION_VEHICLE='vehicle collision',
-              COLLISION_PEDESTRIAN='pedestrian collision',
-              TRAFFIC_LIGHT_INFRACTION='red light',
-              STOP_INFRACTION='stop sign',
-              OUTSIDE_ROUTE_LANES_INFRACTION='off lane',
-              ROUTE_DEVIATION='route deviation',
-              VEHICLE_BLOCKED='blocked')
 
 
 def _text(img, text, org, scale=0.45, colour=(255, 255, 255)):
@@ -74,7 +67,7 @@ class RouteRecorder:
         events = [e for e in criteria.events()
                   if e.type not in (ROUTE_COMPLETION, ROUTE_COMPLETED)]
         for event in events[self.seen:]:
-            self.notes.append((time, _SHORT.get(event.type, event.type)))
+            self.notes.append((time, event_note(event.type)))
         self.seen = len(events)
 
     def frame(self, world, rig, agent, control, criteria,
@@ -173,7 +166,7 @@ class RouteRecorder:
             if event.where is None or event.type in (ROUTE_COMPLETION,
                                                      ROUTE_COMPLETED):
                 continue
-            legend.append(_SHORT.get(event.type, event.type))
+            legend.append(event_note(event.type))
             u, v = pix(event.where)
             cv2.circle(img, (int(u), int(v)), 6, (255, 40, 40), 2)
             _text(img, str(len(legend)), (int(u) + 7, int(v) - 4), 0.5,

@@ -31,6 +31,7 @@ from ...agents.route_planner import RoadOption
 from ...datasets.synthetic.geometry import Polyline
 from ...datasets.synthetic.gnss import world_to_gnss
 from ...datasets.synthetic.world import SyntheticWorld
+from ...structures.infractions import short_name
 from . import statistics as S
 from .criteria import RouteCriteria, route_timeout  # noqa: F401
 from .routes import RouteSpec, dense_route
@@ -383,6 +384,7 @@ def summarise(files: Dict[int, str], num_routes: int,
     ``global_record`` keeps the leaderboard's own per-route formula.
     """
     import json
+    keys = S.record_keys()
     per_run = []
     for seed, path in sorted(files.items()):
         with open(path) as f:
@@ -394,8 +396,9 @@ def summarise(files: Dict[int, str], num_routes: int,
             ip = sum(r['scores']['score_penalty'] for r in recs) / num_routes
             km = sum(r['scores']['score_route'] / 100 *
                      r['meta']['route_length'] / 1000 for r in recs)
-            per_km = {k: sum(len(r['infractions'][k]) for r in recs) / km
-                      if km > 0 else None for k in S.INFRACTION_KEYS}
+            per_km = {k: sum(len(r['infractions'].get(k, ()))
+                             for r in recs) / km if km > 0 else None
+                      for k in keys}
             stops = sum(r['meta'].get('emergency_stops', 0) for r in recs)
             per_run.append(dict(seed=seed, repetition=rep, DS=ds, RC=rc,
                                 IP=ip, km_driven=km, per_km=per_km,
@@ -407,7 +410,7 @@ def summarise(files: Dict[int, str], num_routes: int,
     for key in ('DS', 'RC', 'IP', 'emergency_stops'):
         out[key] = _mean_std([r[key] for r in per_run])
     out['per_km'] = {k: _mean_std([r['per_km'][k] for r in per_run])
-                     for k in S.INFRACTION_KEYS}
+                     for k in keys}
     return out
 
 
@@ -417,16 +420,12 @@ def summary_table(summary: Dict, label: str = '') -> str:
         if d is None:  # no run drove any distance
             return 'n/a'
         return f"{fmt.format(d['mean'])} ± {fmt.format(d['std'])}"
-    short = dict(collisions_pedestrian='ped', collisions_vehicle='veh',
-                 collisions_layout='layout', red_light='red',
-                 stop_infraction='stop', outside_route_lanes='off-lane',
-                 route_dev='dev', route_timeout='timeout',
-                 vehicle_blocked='blocked')
-    head = ['run', 'DS', 'RC', 'IP'] + [f'{v}/km' for v in short.values()
+    keys = list(summary['per_km'])
+    head = ['run', 'DS', 'RC', 'IP'] + [f'{short_name(k)}/km' for k in keys
                                         ] + ['e-stops']
     row = [label or '-', ms(summary['DS']), ms(summary['RC']),
            ms(summary['IP'], '{:.3f}')] + [
-               ms(summary['per_km'][k]) for k in short] + [
+               ms(summary['per_km'][k]) for k in keys] + [
                    ms(summary.get('emergency_stops'), '{:.1f}')]
     lines = ['| ' + ' | '.join(head) + ' |',
              '|' + '---|' * len(head), '| ' + ' | '.join(row) + ' |']

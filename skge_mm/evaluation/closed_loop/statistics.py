@@ -14,26 +14,14 @@ import json
 import os.path as osp
 from typing import Dict, List, Optional, Sequence
 
-from skge_mm.engine.plain_checkpoint import atomic_write_bytes
+from ...structures.infractions import (INFRACTIONS, LAYOUT_1_0, by_event,
+                                       infraction_keys)
+from ...utils.atomic_write import atomic_write
 from . import criteria as C
 
-PENALTY_COLLISION_PEDESTRIAN = 0.50
-PENALTY_COLLISION_VEHICLE = 0.60
-PENALTY_COLLISION_STATIC = 0.65
-PENALTY_TRAFFIC_LIGHT = 0.70
-PENALTY_STOP = 0.80
-
-#: record infraction keys, in the leaderboard's order
-INFRACTION_KEYS = ('collisions_pedestrian', 'collisions_vehicle',
-                   'collisions_layout', 'red_light', 'stop_infraction',
-                   'outside_route_lanes', 'route_dev', 'route_timeout',
-                   'vehicle_blocked')
-LABELS = ['Avg. driving score', 'Avg. route completion',
-          'Avg. infraction penalty', 'Collisions with pedestrians',
-          'Collisions with vehicles', 'Collisions with layout',
-          'Red lights infractions', 'Stop sign infractions',
-          'Off-road infractions', 'Route deviations', 'Route timeouts',
-          'Agent blocked']
+#: the ``labels`` of a results file before its infractions' own
+SCORE_LABELS = ('Avg. driving score', 'Avg. route completion',
+                'Avg. infraction penalty')
 #: leaderboard icons of sensor types (the results file's ``sensors``)
 SENSOR_ICONS = {
     'sensor.camera.rgb': 'carla_camera',
@@ -47,20 +35,29 @@ SENSOR_ICONS = {
     'sensor.opendrive_map': 'carla_opendrive_map',
     'sensor.speedometer': 'carla_speedometer'}
 
-# failure messages (route status ``Failed - <message>``)
-AGENT_TIMED_OUT = 'Agent timed out'
-AGENT_DEVIATED = 'Agent deviated from the route'
-AGENT_BLOCKED = 'Agent got blocked'
+# failure messages (route status ``Failed - <message>``) besides the
+# infractions' own
 AGENT_CRASHED = 'Agent crashed'
 AGENT_SETUP_FAILED = "Agent couldn't be set up"
 SENSORS_INVALID = "Agent's sensors were invalid"
 SIMULATION_CRASHED = 'Simulation crashed'
 
 
+def record_keys() -> tuple:
+    """The infraction keys of a record: the leaderboard-1.0 ones."""
+    return infraction_keys(LAYOUT_1_0)
+
+
+def results_labels() -> List[str]:
+    """A results file's ``labels``: the scores', then the infractions'."""
+    return list(SCORE_LABELS) + [INFRACTIONS[key].label
+                                 for key in record_keys()]
+
+
 def empty_record(route_id: str, index: int) -> Dict:
     """A fresh RouteRecord as the leaderboard creates it."""
     return dict(route_id=route_id, index=index, status='Started',
-                infractions={key: [] for key in INFRACTION_KEYS},
+                infractions={key: [] for key in record_keys()},
                 scores=dict(score_route=0, score_penalty=0,
                             score_composed=0),
                 meta={})
@@ -89,34 +86,17 @@ def route_record(route_id: str, index: int,
                           route_length=route_length)
     if events is not None:
         if timed_out:
-            infractions['route_timeout'].append('Route timeout.')
-            failure = AGENT_TIMED_OUT
+            timeout = INFRACTIONS['route_timeout']
+            infractions[timeout.key].append(timeout.message)
+            failure = timeout.failure
         for event in events:
             kind = event.type
-            if kind == C.COLLISION_STATIC:
-                score_penalty *= PENALTY_COLLISION_STATIC
-                infractions['collisions_layout'].append(event.message)
-            elif kind == C.COLLISION_PEDESTRIAN:
-                score_penalty *= PENALTY_COLLISION_PEDESTRIAN
-                infractions['collisions_pedestrian'].append(event.message)
-            elif kind == C.COLLISION_VEHICLE:
-                score_penalty *= PENALTY_COLLISION_VEHICLE
-                infractions['collisions_vehicle'].append(event.message)
-            elif kind == C.OUTSIDE_ROUTE_LANES_INFRACTION:
-                score_penalty *= (1 - event.data['percentage'] / 100)
-                infractions['outside_route_lanes'].append(event.message)
-            elif kind == C.TRAFFIC_LIGHT_INFRACTION:
-                score_penalty *= PENALTY_TRAFFIC_LIGHT
-                infractions['red_light'].append(event.message)
-            elif kind == C.ROUTE_DEVIATION:
-                infractions['route_dev'].append(event.message)
-                failure = AGENT_DEVIATED
-            elif kind == C.STOP_INFRACTION:
-                score_penalty *= PENALTY_STOP
-                infractions['stop_infraction'].append(event.message)
-            elif kind == C.VEHICLE_BLOCKED:
-                infractions['vehicle_blocked'].append(event.message)
-                failure = AGENT_BLOCKED
+            infraction = by_event(kind)
+            if infraction is not None:
+                infractions[infraction.key].append(event.message)
+                score_penalty *= infraction.factor(
+                    event.data.get('percentage'))
+                failure = infraction.failure or failure
             elif kind == C.ROUTE_COMPLETED:
                 score_route = 100.0
                 target_reached = True
@@ -136,8 +116,9 @@ def route_record(route_id: str, index: int,
 
 def global_record(records: Sequence[Dict], total_routes: int) -> Dict:
     """The leaderboard-2020 global record over ``records`` (N planned)."""
+    keys = record_keys()
     out = dict(route_id=-1, index=-1, status='Completed',
-               infractions={key: [] for key in INFRACTION_KEYS},
+               infractions={key: [] for key in keys},
                scores=dict(score_route=0, score_penalty=0,
                            score_composed=0),
                meta={})
@@ -147,8 +128,8 @@ def global_record(records: Sequence[Dict], total_routes: int) -> Dict:
             scores[key] += record['scores'][key]
         km = max(record['scores']['score_route'] *
                  record['meta']['route_length'] / 1000.0, 0.001)
-        for key in INFRACTION_KEYS:
-            rate = len(record['infractions'][key]) / km
+        for key in keys:
+            rate = len(record['infractions'].get(key, ())) / km
             if isinstance(infractions[key], list):
                 infractions[key] = rate
             else:
@@ -171,10 +152,8 @@ def default_results() -> Dict:
 
 
 def write_json_atomic(path: str, data: Dict) -> None:
-    """Write JSON (indent 4, sorted keys) via tmp file + fsync + rename
-    (the checkpoints' ``atomic_write_bytes``)."""
-    atomic_write_bytes(
-        json.dumps(data, indent=4, sort_keys=True).encode(), path)
+    """Write JSON (indent 4, sorted keys) atomically (``atomic_write``)."""
+    atomic_write(path, json.dumps(data, indent=4, sort_keys=True))
 
 
 class ResultsFile:
@@ -243,8 +222,8 @@ class ResultsFile:
             scores['score_composed'], scores['score_route'],
             scores['score_penalty'])] + ['{:.3f}'.format(
                 inf[k] if not isinstance(inf[k], list) else 0.0)
-                for k in INFRACTION_KEYS]
-        data['labels'] = list(LABELS)
+                for k in record_keys()]
+        data['labels'] = results_labels()
         progress = data['_checkpoint']['progress']
         entry_status, eligible = 'Finished', True
         if len(self.records) != self.total or progress[0] != progress[1]:

@@ -9,13 +9,12 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 
+from ...structures import infractions as table
 from .aggregate import (PER_KM_MODES, global_means, infraction_keys,
                         infractions_per_km, km_driven, off_lane_km)
-from .penalties import InfractionPenalties, route_penalty
-from .results_file import (INFRACTION_KEYS_1_0, INFRACTION_KEYS_2_X_ONLY,
-                           LAYOUT_2_X, LeaderboardFormatError,
-                           LeaderboardResults, StoredGlobal, load_results,
-                           parse_results)
+from .penalties import STOP_KEY, InfractionPenalties, route_penalty
+from .results_file import (LeaderboardFormatError, LeaderboardResults,
+                           StoredGlobal, load_results, parse_results)
 
 ResultsLike = Union[str, Path, Mapping[str, Any], LeaderboardResults]
 
@@ -121,20 +120,22 @@ def _as_results(results: ResultsLike, num_routes: Optional[int],
 
 
 def _notes(parsed: LeaderboardResults, recompute: bool,
-           stop_penalty: float) -> List[str]:
+           stop_penalty: Optional[float]) -> List[str]:
     notes = []
     missing = parsed.num_routes - len(parsed.records)
     if missing:
         notes.append(f'{missing} of {parsed.num_routes} planned routes have '
                      'no record and count as 0')
-    if not recompute and stop_penalty != InfractionPenalties.stop_infraction:
+    default = table.INFRACTIONS[STOP_KEY].penalty
+    if not recompute and stop_penalty not in (None, default):
         notes.append(f'stop penalty {stop_penalty} has no effect: stored '
                      'per-route scores are used (pass recompute)')
     return notes
 
 
 def compute_driving_score(results: ResultsLike, recompute: bool = False,
-                          stop_penalty: float = 0.8, per_km: str = 'lb2020',
+                          stop_penalty: Optional[float] = None,
+                          per_km: str = 'lb2020',
                           num_routes: Optional[int] = None,
                           penalties: Optional[Mapping[str, float]] = None
                           ) -> DrivingScoreResult:
@@ -146,14 +147,15 @@ def compute_driving_score(results: ResultsLike, recompute: bool = False,
         recompute (bool): recompute each route's IP from its infraction
             lists (DS = RC·IP) instead of using the stored scores. Needed
             for records without scores. Defaults to False.
-        stop_penalty (float): factor per stop infraction when recomputing.
-            Defaults to 0.8 (leaderboard); TF-2022 local runs used 1.0.
+        stop_penalty (float, optional): factor per stop infraction when
+            recomputing. Defaults to the infraction table's (the
+            leaderboard's 0.8); TF-2022 local runs used 1.0.
         per_km (str): ``'lb2020'`` (default, reproduces the files of the
             2020 leaderboard), ``'lb1_final'`` or ``'pooled'``.
         num_routes (int, optional): planned route count N; overrides the
             file's ``progress[1]``.
-        penalties (Mapping[str, float], optional): other factor overrides,
-            field names of :class:`InfractionPenalties`.
+        penalties (Mapping[str, float], optional): other factor overrides
+            by infraction key (see :class:`InfractionPenalties`).
 
     Returns:
         DrivingScoreResult: global and per-route values.
@@ -190,9 +192,8 @@ def compute_driving_score(results: ResultsLike, recompute: bool = False,
     rc, ip, ds = global_means(((r.route_completion, r.infraction_penalty,
                                 r.driving_score) for r in routes),
                               parsed.num_routes)
-    default_keys = INFRACTION_KEYS_1_0 + (
-        INFRACTION_KEYS_2_X_ONLY if parsed.layout == LAYOUT_2_X else ())
-    keys = infraction_keys(parsed.records, default_keys)
+    keys = infraction_keys(parsed.records,
+                           table.infraction_keys(parsed.layout))
     return DrivingScoreResult(
         driving_score=ds, route_completion=rc, infraction_penalty=ip,
         num_routes=parsed.num_routes,

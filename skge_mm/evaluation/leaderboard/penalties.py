@@ -1,13 +1,14 @@
 """Per-route infraction penalty (IP) recomputed from the infraction lists.
 
 IP is a product with one factor per occurrence
-(docs/evaluation.md#leaderboard-scoring): fixed factors for collisions, red
-lights, stop signs (and, in 2.x, scenario timeouts and failures to yield),
-``1 - p/100`` for the route's off-lane share p (percent of the completed
-route, parsed from the message) and, in 2.x, ``1 - (1 - base)·(1 - q/100)``
-per minimum-speed event, q being the ego's speed in percent of the
-surrounding traffic's. Route deviations, timeouts and blocks end a route and
-carry no factor.
+(docs/evaluation.md#leaderboard-scoring), each infraction's as the
+infraction table declares it (``skge_mm.structures.infractions``): fixed
+factors (collisions, red lights, stop signs and, in 2.x, scenario timeouts
+and failures to yield), ``1 - p/100`` for the route's off-lane share p
+(percent of the completed route, parsed from the message) and, in 2.x,
+``1 - (1 - base)·(1 - q/100)`` per minimum-speed event, q being the ego's
+speed in percent of the surrounding traffic's. Route deviations, timeouts
+and blocks end a route and carry no factor.
 
 The off-lane message rounds p to 2 decimals, so a recomputed IP can differ
 from the stored one by a few 1e-5 (route 42 of the TransFuser sample).
@@ -19,77 +20,84 @@ percentage must lie in 0..100 and the off-lane distance be >= 0, else a
 """
 import math
 import re
-from dataclasses import dataclass, fields
 from typing import Dict, Mapping, Optional
 
+from ...structures.infractions import FIXED, SHARE, SPEED, infractions
 from .results_file import LeaderboardFormatError, RouteRecord
 
 _NUMBER = r'[-+]?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?'
 #: "... for about 38.0 meters (9.97% of the completed route)"
 _PERCENT = re.compile(rf'({_NUMBER})\s*%')
 _FIRST_NUMBER = re.compile(_NUMBER)
+#: the stop-sign key: its factor has an option of its own (--stop-penalty)
+STOP_KEY = 'stop_infraction'
 
 
-@dataclass(frozen=True)
 class InfractionPenalties:
-    """Penalty factors of the leaderboard (defaults: LB 1.0 and 2.x).
+    """Penalty factor (or ``SPEED`` base) per infraction key.
+
+    Defaults: each infraction's ``penalty`` in the infraction table
+    (leaderboard 1.0 and 2.x); keys without one carry no factor.
 
     Args:
-        collisions_pedestrian (float): per pedestrian collision. 0.5.
-        collisions_vehicle (float): per vehicle collision. 0.6.
-        collisions_layout (float): per static-object collision. 0.65.
-        red_light (float): per red light run. 0.7.
-        stop_infraction (float): per stop sign run. 0.8 (TF-2022's local
-            evaluator uses 1.0).
-        scenario_timeouts (float): per scenario timeout (2.x). 0.7.
-        yield_emergency_vehicle_infractions (float): per failure to yield to
-            an emergency vehicle (2.x). 0.7.
-        min_speed_base (float): base of the minimum-speed factor (2.x); 1.0
-            disables it. 0.7.
+        factors (Mapping[str, float], optional): overrides, infraction key
+            → factor in [0, 1].
+
+    Raises:
+        ValueError: an unknown key, a key without a factor, or a factor
+            outside [0, 1].
     """
 
-    collisions_pedestrian: float = 0.5
-    collisions_vehicle: float = 0.6
-    collisions_layout: float = 0.65
-    red_light: float = 0.7
-    stop_infraction: float = 0.8
-    scenario_timeouts: float = 0.7
-    yield_emergency_vehicle_infractions: float = 0.7
-    min_speed_base: float = 0.7
-
-    def __post_init__(self) -> None:
-        for item in fields(self):
-            value = getattr(self, item.name)
+    def __init__(self, factors: Optional[Mapping[str, float]] = None
+                 ) -> None:
+        defaults = self.defaults()
+        factors = dict(factors or {})
+        unknown = sorted(set(factors) - set(defaults))
+        if unknown:
+            raise ValueError(f'unknown penalty names {unknown}; known: '
+                             f'{sorted(defaults)}')
+        for key, value in factors.items():
             if not 0.0 <= value <= 1.0:
-                raise ValueError(f'InfractionPenalties.{item.name} must be '
-                                 f'in [0, 1], got {value!r}')
+                raise ValueError(f'penalty {key} must be in [0, 1], got '
+                                 f'{value!r}')
+        self.factors: Dict[str, float] = {**defaults, **factors}
+
+    @staticmethod
+    def defaults() -> Dict[str, float]:
+        """Infraction key → the table's factor (keys that have one)."""
+        return {i.key: i.penalty for i in infractions()
+                if i.penalty is not None}
 
     @classmethod
-    def build(cls, stop_penalty: float = 0.8,
+    def build(cls, stop_penalty: Optional[float] = None,
               overrides: Optional[Mapping[str, float]] = None
               ) -> 'InfractionPenalties':
         """Default factors with the stop penalty and any other overrides.
 
         Args:
-            stop_penalty (float): factor per stop infraction.
-            overrides (Mapping[str, float], optional): other field values;
-                the stop factor must come through ``stop_penalty``.
+            stop_penalty (float, optional): factor per stop infraction;
+                None: the table's.
+            overrides (Mapping[str, float], optional): other factors by
+                infraction key; the stop factor must come through
+                ``stop_penalty``.
         """
         overrides = dict(overrides or {})
-        if 'stop_infraction' in overrides:
+        if STOP_KEY in overrides:
             raise ValueError('give the stop-sign factor as stop_penalty, '
                              'not in the penalty overrides')
-        known = {item.name for item in fields(cls)}
-        unknown = sorted(set(overrides) - known)
-        if unknown:
-            raise ValueError(f'unknown penalty names {unknown}; known: '
-                             f'{sorted(known)}')
-        return cls(stop_infraction=stop_penalty, **overrides)
+        if stop_penalty is not None:
+            overrides[STOP_KEY] = stop_penalty
+        return cls(overrides)
 
-    def fixed_factors(self) -> Dict[str, float]:
-        """Infraction key → factor per occurrence (the constant ones)."""
-        return {item.name: getattr(self, item.name) for item in fields(self)
-                if item.name != 'min_speed_base'}
+    def __getitem__(self, key: str) -> float:
+        return self.factors[key]
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, InfractionPenalties) and \
+            self.factors == other.factors
+
+    def __repr__(self) -> str:
+        return f'InfractionPenalties({self.factors!r})'
 
 
 def _parse(pattern: re.Pattern, message: str, source: str, field: str,
@@ -138,6 +146,9 @@ def route_penalty(record: RouteRecord, penalties: InfractionPenalties,
                   source: str = '<dict>') -> float:
     """Recompute one route's IP (0..1) from its infraction lists.
 
+    Fixed factors multiply first (table order), then the off-lane and
+    minimum-speed factors, one per message.
+
     Args:
         record (RouteRecord): the route.
         penalties (InfractionPenalties): the factors.
@@ -148,18 +159,22 @@ def route_penalty(record: RouteRecord, penalties: InfractionPenalties,
             its number.
     """
     penalty = 1.0
-    for key, factor in penalties.fixed_factors().items():
-        penalty *= factor**len(record.infractions.get(key, ()))
+    declared = infractions()
+    for infraction in declared:
+        if infraction.scaling == FIXED and infraction.key in penalties.factors:
+            penalty *= penalties[infraction.key]**len(
+                record.infractions.get(infraction.key, ()))
     field = f'{record.field}.infractions'
-    for i, message in enumerate(record.infractions.get('outside_route_lanes',
-                                                       ())):
-        share = off_lane_percent(message, source,
-                                 f'{field}.outside_route_lanes[{i}]')
-        penalty *= 1.0 - share / 100.0
-    for i, message in enumerate(record.infractions.get('min_speed_infractions',
-                                                       ())):
-        speed = min_speed_percent(message, source,
-                                  f'{field}.min_speed_infractions[{i}]')
-        factor = (1.0 - penalties.min_speed_base) * (1.0 - speed / 100.0)
-        penalty *= 1.0 - factor
+    for infraction in declared:
+        key = infraction.key
+        if infraction.scaling == SHARE:
+            parse = off_lane_percent
+        elif infraction.scaling == SPEED:
+            parse = min_speed_percent
+        else:
+            continue
+        for i, message in enumerate(record.infractions.get(key, ())):
+            percent = parse(message, source, f'{field}.{key}[{i}]')
+            penalty *= infraction.factor(percent,
+                                         penalties.factors.get(key))
     return max(penalty, 0.0)

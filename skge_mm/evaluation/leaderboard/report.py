@@ -1,25 +1,11 @@
 """Text tables of a :class:`DrivingScoreResult` (per route and global)."""
-from typing import Dict, Optional
+from typing import Optional
 
 from prettytable import PrettyTable  # what mmseg's IoUMetric prints with
 
+from ...structures.infractions import short_name
 from .driving_score import DrivingScoreResult
 
-#: short column labels of the infraction keys
-SHORT_NAMES: Dict[str, str] = {
-    'collisions_pedestrian': 'ped',
-    'collisions_vehicle': 'veh',
-    'collisions_layout': 'layout',
-    'red_light': 'red',
-    'stop_infraction': 'stop',
-    'outside_route_lanes': 'off-lane',
-    'route_dev': 'dev',
-    'route_timeout': 'timeout',
-    'vehicle_blocked': 'blocked',
-    'min_speed_infractions': 'min-speed',
-    'yield_emergency_vehicle_infractions': 'yield',
-    'scenario_timeouts': 'scen-timeout',
-}
 PER_KM_UNITS = {'lb2020': '1/(100 km), sum of route rates',
                 'lb1_final': '1/km, sum of route rates',
                 'pooled': '1/km, pooled'}
@@ -37,7 +23,7 @@ def route_table(result: DrivingScoreResult) -> str:
     table.align['route'] = table.align['status'] = 'l'
     table.align['infractions'] = 'l'
     for route in result.routes:
-        counts = ', '.join(f'{SHORT_NAMES.get(key, key)} {n}'
+        counts = ', '.join(f'{short_name(key)} {n}'
                            for key, n in route.counts.items() if n)
         table.add_row([route.index, route.route_id, route.status,
                        _fmt(route.route_completion, 3),

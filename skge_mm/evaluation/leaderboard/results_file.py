@@ -19,17 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple, Union
 
-#: infraction keys of a leaderboard-1.0 record (LB-2020 and later 1.0 branches)
-INFRACTION_KEYS_1_0 = ('collisions_pedestrian', 'collisions_vehicle',
-                       'collisions_layout', 'red_light', 'stop_infraction',
-                       'outside_route_lanes', 'route_dev', 'route_timeout',
-                       'vehicle_blocked')
-#: keys only leaderboard 2.x records carry
-INFRACTION_KEYS_2_X_ONLY = ('min_speed_infractions',
-                            'yield_emergency_vehicle_infractions',
-                            'scenario_timeouts')
-LAYOUT_1_0 = '1.0'
-LAYOUT_2_X = '2.x'
+from ...structures.infractions import LAYOUT_1_0, LAYOUT_2_X, infractions
+
 SCORE_KEYS = ('score_route', 'score_penalty', 'score_composed')
 #: deepest JSON nesting accepted (a result file needs 6 levels)
 MAX_NESTING = 64
@@ -278,9 +269,10 @@ def _detect_layout(checkpoint: Mapping, records: Tuple[RouteRecord, ...],
     2.x-only field (``num_infractions`` or a 2.x infraction key)."""
     if 'scores_mean' in (checkpoint.get('global_record') or {}):
         return LAYOUT_2_X
+    only_2_x = [i.key for i in infractions() if i.layout == LAYOUT_2_X]
     for record, raw in zip(records, raw_records):
         if 'num_infractions' in raw or any(
-                key in record.infractions for key in INFRACTION_KEYS_2_X_ONLY):
+                key in record.infractions for key in only_2_x):
             return LAYOUT_2_X
     return LAYOUT_1_0
 

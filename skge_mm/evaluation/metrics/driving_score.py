@@ -48,11 +48,12 @@ class DrivingScore(BaseMetric):
             record count as 0. Defaults to the number of records.
         recompute (bool): recompute IP from the infraction lists instead of
             using the records' stored scores. Defaults to False.
-        stop_penalty (float): factor per stop infraction. Defaults to 0.8.
+        stop_penalty (float, optional): factor per stop infraction.
+            Defaults to the infraction table's (the leaderboard's 0.8).
         per_km (str): ``'lb2020'``, ``'lb1_final'`` or ``'pooled'``.
             Defaults to ``'lb2020'``.
-        penalties (dict, optional): other penalty factors to override
-            (field names of ``InfractionPenalties``).
+        penalties (dict, optional): other penalty factors to override, by
+            infraction key (``InfractionPenalties``).
         collect_device (str): see :class:`mmengine.evaluator.BaseMetric`.
         prefix (str, optional): prefix of the metric names.
 
@@ -63,7 +64,8 @@ class DrivingScore(BaseMetric):
     """
 
     def __init__(self, num_routes: Optional[int] = None,
-                 recompute: bool = False, stop_penalty: float = 0.8,
+                 recompute: bool = False,
+                 stop_penalty: Optional[float] = None,
                  per_km: str = 'lb2020',
                  penalties: Optional[Dict[str, float]] = None,
                  collect_device: str = 'cpu',
