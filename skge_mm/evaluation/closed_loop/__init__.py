@@ -19,6 +19,6 @@ __getattr__, __all__ = lazy_exports(__name__, {
     '.sensor_rig': [
         'SensorRig', 'SensorSetupError'],
     '.statistics': [
-        'INFRACTION_KEYS', 'ResultsFile', 'global_record', 'route_record',
+        'ResultsFile', 'global_record', 'record_keys', 'route_record',
         'write_json_atomic'],
 })
