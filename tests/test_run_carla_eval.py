@@ -18,8 +18,9 @@ from pathlib import Path
 
 import pytest
 
+from skge_mm import carla_eval
 from skge_mm.agents.agent_settings import AgentSettings, load_agent_settings
-from skge_mm.evaluation import carla_runs
+from skge_mm.evaluation import carla_merge
 from skge_mm.evaluation.closed_loop.statistics import INFRACTION_KEYS
 from skge_mm.evaluation.leaderboard import compute_driving_score
 
@@ -82,7 +83,7 @@ def installs(tmp_path):
     for preset, lengths in (('town05_short', [70.7] * 4),
                             ('town05_long', [1071.0, 862.4, 1018.2]),
                             ('longest6', [2000.0, 1500.0, 2500.0, 1800.0])):
-        spec = carla_runs.PRESETS[preset]
+        spec = carla_eval.PRESETS[preset]
         for rel, text in ((spec.routes, _route_xml(lengths)),
                           (spec.scenarios, '{"available_scenarios": [{}]}')):
             (lb / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -131,7 +132,7 @@ def test_dry_run_prints_the_exact_leaderboard_command(
                         '--port', '2016', '--tm-port', '8016', '--dry-run')
     assert code == 0
     lb, carla, root = installs['lb'], installs['carla'], installs['root']
-    spec = carla_runs.PRESETS[preset]
+    spec = carla_eval.PRESETS[preset]
     out_dir = root / 'out'
     pythonpath = ':'.join([
         f'{carla}/PythonAPI', f'{carla}/PythonAPI/carla',
@@ -158,7 +159,7 @@ def test_dry_run_prints_the_exact_leaderboard_command(
     settings = load_agent_settings(str(out_dir / 'agent.json'))
     assert (settings.config, settings.checkpoint) == \
         (installs['config'], installs['checkpoint'])
-    plan = carla_runs.load_plan(str(out_dir / 'plan.json'))
+    plan = carla_eval.load_plan(str(out_dir / 'plan.json'))
     assert plan.route_ids == [str(16 + k) for k in
                               range(len(plan.route_ids))]
 
@@ -214,9 +215,9 @@ def test_native_agent_runs_leaderboard_2(tool, monkeypatch, capsys,
         '--traffic-manager-seed=3', '--timeout=300']
     assert 'serve_agent.py' not in out
     assert 'not carried over' in out
-    lb1 = carla_runs.read_routes(
-        str(lb / carla_runs.PRESETS['town05_long'].routes))
-    lb2 = carla_runs.read_routes(str(converted))
+    lb1 = carla_eval.read_routes(
+        str(lb / carla_eval.PRESETS['town05_long'].routes))
+    lb2 = carla_eval.read_routes(str(converted))
     assert lb2.generation == 'lb2' and lb2.ids == lb1.ids
     for i in range(len(lb1.ids)):
         assert lb2.keypoints(i) == lb1.keypoints(i)
@@ -232,7 +233,7 @@ def test_route_parallel_plan(tool, monkeypatch, capsys, installs):
                         '--start-carla', '--dry-run')
     assert code == 0
     out_dir = installs['root'] / 'out'
-    plan = carla_runs.load_plan(str(out_dir / 'plan.json'))
+    plan = carla_eval.load_plan(str(out_dir / 'plan.json'))
     # 16..19 = 2000, 1500, 2500, 1800 m; longest first, each to the part
     # with less so far: 18 → 0, 16 → 1, 19 → 1, 17 → 0 (4000 / 3800 m)
     assert [p.route_ids for p in plan.parts] == [['17', '18'],
@@ -248,7 +249,7 @@ def test_route_parallel_plan(tool, monkeypatch, capsys, installs):
         runs[1]
     assert f'--agent-config={out_dir}/remote_part1.json' in runs[1]
     assert 'SDL_HINT_CUDA_DEVICE=1' in out and '-world-port=2010' in out
-    part = carla_runs.read_routes(str(out_dir / 'routes' /
+    part = carla_eval.read_routes(str(out_dir / 'routes' /
                                       'longest6_part1.xml'))
     assert part.ids == ['16', '19']
     assert f'merge {out_dir}/plan.json' in out
@@ -291,8 +292,8 @@ def test_merge_counts_missing_routes_as_zero(tool, tmp_path, capsys):
     _part_file(paths[0], recs0, 4)
     _part_file(paths[1], _records(parts[1], reps=2), 4)
     merged = tmp_path / 'results.json'
-    out = carla_runs.merge_results(list(zip(map(str, paths), parts)), ids, 2,
-                                   str(merged))
+    out = carla_merge.merge_results(list(zip(map(str, paths), parts)), ids, 2,
+                                    str(merged))
     assert out == dict(records=7, total=10, missing_parts=[str(paths[2])],
                        layout='1.0')
     data = json.loads(merged.read_text())
@@ -345,7 +346,7 @@ def test_merge_of_a_real_results_file_split_in_two(eval_vectors_root,
         _part_file(path, part_records, len(positions))
         parts.append((str(path), [ids[i] for i in positions]))
     merged = tmp_path / 'merged.json'
-    carla_runs.merge_results(parts, ids, 1, str(merged))
+    carla_merge.merge_results(parts, ids, 1, str(merged))
     ours, theirs = compute_driving_score(str(merged)), \
         compute_driving_score(str(source))
     assert ours.driving_score == theirs.driving_score
@@ -372,7 +373,7 @@ def test_merge_of_leaderboard_2_parts(tmp_path):
             meta=dict(route_length=500.0)))
     _part_file(tmp_path / 'a.json', recs, 2)
     merged = tmp_path / 'm.json'
-    out = carla_runs.merge_results(
+    out = carla_merge.merge_results(
         [(str(tmp_path / 'a.json'), ['1', '3']),
          (str(tmp_path / 'b.json'), ['2'])], ids, 1, str(merged))
     assert out['layout'] == '2.x' and out['records'] == 2
@@ -385,8 +386,8 @@ def test_merge_of_leaderboard_2_parts(tmp_path):
 
 def test_merge_without_any_part_file(tmp_path):
     merged = tmp_path / 'm.json'
-    out = carla_runs.merge_results([(str(tmp_path / 'a.json'), ['1'])],
-                                   ['1'], 2, str(merged))
+    out = carla_merge.merge_results([(str(tmp_path / 'a.json'), ['1'])],
+                                    ['1'], 2, str(merged))
     assert out['records'] == 0 and out['total'] == 2
     score = compute_driving_score(str(merged))
     assert (score.driving_score, score.num_routes) == (0.0, 2)
@@ -394,9 +395,9 @@ def test_merge_without_any_part_file(tmp_path):
 
 def test_merge_refuses_a_record_of_another_route(tmp_path):
     _part_file(tmp_path / 'a.json', _records(['17']), 1)
-    with pytest.raises(carla_runs.CarlaRunError, match=r"route '17'"):
-        carla_runs.merge_results([(str(tmp_path / 'a.json'), ['16'])],
-                                 ['16', '17'], 1, str(tmp_path / 'm.json'))
+    with pytest.raises(carla_eval.CarlaRunError, match=r"route '17'"):
+        carla_merge.merge_results([(str(tmp_path / 'a.json'), ['16'])],
+                                  ['16', '17'], 1, str(tmp_path / 'm.json'))
 
 
 @pytest.mark.parametrize('extra, env_drop, message', [

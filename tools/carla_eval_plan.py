@@ -25,7 +25,7 @@ import os
 import sys
 from typing import Dict, List, Mapping, Optional
 
-from skge_mm.evaluation import carla_runs
+from skge_mm.carla_eval.presets import AGENT_GENERATION, PRESETS
 from skge_mm.utils import cli
 
 
@@ -80,14 +80,14 @@ def parse_args(argv: Optional[List[str]] = None,
     merge.add_argument('plan', help='plan.json of the run')
     p = sub.add_parser('plan', help='write the run files, print commands')
     p.add_argument('--preset', default=None,
-                   help=f'benchmark: {", ".join(sorted(carla_runs.PRESETS))}')
+                   help=f'benchmark: {", ".join(sorted(PRESETS))}')
     p.add_argument('--routes', default=None, help='route XML (env ROUTES)')
     p.add_argument('--scenarios', default=env.get('SCENARIOS') or None,
                    help='scenarios JSON, leaderboard 1.0 (env SCENARIOS)')
     p.add_argument('--config', required=True, help='model config')
     p.add_argument('--checkpoint', required=True,
                    help='weights file, or none for random weights')
-    p.add_argument('--agent', choices=sorted(carla_runs.AGENT_GENERATION),
+    p.add_argument('--agent', choices=sorted(AGENT_GENERATION),
                    default='remote', help='remote: CARLA 0.9.10.1 + '
                    'leaderboard 1.0 through tools/serve_agent.py; native: '
                    'CARLA 0.9.15/0.9.16 + leaderboard 2.x (default remote)')
@@ -172,36 +172,36 @@ def _options(args: argparse.Namespace) -> Dict:
 def main(argv: Optional[List[str]] = None) -> int:
     """``plan`` or ``merge`` (see the module doc); returns the status."""
     args = parse_args(argv)
-    try:
-        if args.command == 'merge':
-            plan = carla_runs.load_plan(args.plan)
-            out = carla_runs.merge_plan(plan)
-            print(f"merged {out['records']} of {out['total']} route "
-                  f"records (layout {out['layout']}) into {plan.results}")
-            for path in out['missing_parts']:
-                print(f'note: {path} is missing; its routes count 0',
-                      file=sys.stderr)
-            return 0
-        plan = carla_runs.make_plan(
-            agent=args.agent, config=args.config, checkpoint=args.checkpoint,
-            preset=args.preset, routes=args.routes, scenarios=args.scenarios,
-            out_dir=args.out, results=args.results,
-            repetitions=args.repetitions, resume=args.resume,
-            host=args.host, port=args.port, tm_port=args.tm_port,
-            ports=args.ports, servers=args.servers, tm_seed=args.tm_seed,
-            timeout=args.timeout,
-            gpus=args.gpus.split(',') if args.gpus else None,
-            start_carla=args.start_carla, carla_wait=args.carla_wait,
-            save_path=args.save_path, options=_options(args),
-            serve_port=args.serve_port, serve_timeout=args.serve_timeout,
-            carla_root=args.carla_root,
-            leaderboard_root=args.leaderboard_root,
-            scenario_runner_root=args.scenario_runner_root,
-            leaderboard_python=args.leaderboard_python,
-            skge_python=sys.executable, track=args.track, debug=args.debug,
-            dry_run=args.dry_run)
-    except carla_runs.CarlaRunError as err:
-        raise cli.CLIError(err.where, err.what) from None
+    from skge_mm.carla_eval.plan import load_plan
+    if args.command == 'merge':
+        from skge_mm.evaluation.carla_merge import merge_plan
+        plan = load_plan(args.plan)
+        out = merge_plan(plan)
+        print(f"merged {out['records']} of {out['total']} route "
+              f"records (layout {out['layout']}) into {plan.results}")
+        for path in out['missing_parts']:
+            print(f'note: {path} is missing; its routes count 0',
+                  file=sys.stderr)
+        return 0
+    from skge_mm.carla_eval.resolve import make_plan
+    plan = make_plan(
+        agent=args.agent, config=args.config, checkpoint=args.checkpoint,
+        preset=args.preset, routes=args.routes, scenarios=args.scenarios,
+        out_dir=args.out, results=args.results,
+        repetitions=args.repetitions, resume=args.resume,
+        host=args.host, port=args.port, tm_port=args.tm_port,
+        ports=args.ports, servers=args.servers, tm_seed=args.tm_seed,
+        timeout=args.timeout,
+        gpus=args.gpus.split(',') if args.gpus else None,
+        start_carla=args.start_carla, carla_wait=args.carla_wait,
+        save_path=args.save_path, options=_options(args),
+        serve_port=args.serve_port, serve_timeout=args.serve_timeout,
+        carla_root=args.carla_root,
+        leaderboard_root=args.leaderboard_root,
+        scenario_runner_root=args.scenario_runner_root,
+        leaderboard_python=args.leaderboard_python,
+        skge_python=sys.executable, track=args.track, debug=args.debug,
+        dry_run=args.dry_run)
     print(plan.shell() if args.shell else plan.text())
     return 0
 
