@@ -18,8 +18,8 @@ from torch import nn
 
 import skge_mm.agents as agents
 from skge_mm.agents import RoadOption, SKGEAgent
-from skge_mm.agents.route_planner import GPS_SCALE
 from skge_mm.datasets.carla_io import PNG_RGB, read_png
+from skge_mm.datasets.route_planner import GPS_SCALE
 from skge_mm.structures import DrivingDataSample
 
 ROUTE = 'routes_town10_tiny_02_06_08_04_40'

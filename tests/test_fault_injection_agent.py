@@ -18,7 +18,7 @@ from mmseg.registry import MODELS
 
 import skge_mm.agents.skge_agent as agent_module
 from skge_mm.agents import RoadOption, SKGEAgent
-from skge_mm.agents.route_planner import GPS_SCALE
+from skge_mm.datasets.route_planner import GPS_SCALE
 
 NAN, INF = math.nan, math.inf
 #: the stand-in's good output: waypoints ahead and to the right

@@ -17,7 +17,7 @@ import torch
 from skge_mm.agents import SKGEAgent, leaderboard2_agent, vehicle_control
 from skge_mm.agents.leaderboard2_agent import (SKGELeaderboard2Agent,
                                                split_config_suffix)
-from skge_mm.agents.route_planner import RoadOption
+from skge_mm.datasets.route_planner import RoadOption
 
 pytest.importorskip('test_agent_e2e')
 from test_agent_e2e import (_measurements, carla_input,  # noqa: E402

@@ -1,4 +1,12 @@
-"""CARLA leaderboard agent: sensors → driving model → PID/MLP fusion."""
+"""CARLA leaderboard agent: sensors → driving model → PID/MLP fusion.
+
+The route planner and GPS helpers live in ``skge_mm.datasets.route_planner``
+(the synthetic world's expert uses them too); they are exported here as
+well.
+"""
+from skge_mm.datasets.route_planner import (GPS_SCALE, RoadOption,
+                                            RoutePlanner, downsample_route,
+                                            gps_to_metres, road_option_value)
 from .agent_settings import AgentSettings, load_agent_settings
 from .control_fusion import (FUSION_MODES, X13_LWS, ControlFusion, Controls,
                              FusionResult, control_weights_from_lws,
@@ -13,8 +21,6 @@ from .inference_backends import (INFERENCE_BACKENDS, PARITY_ATOL,
 from .leaderboard_base import LEADERBOARD_AVAILABLE, AutonomousAgent, Track
 from .model_loading import build_driving_model
 from .pid import SPEED_GAINS, TURN_GAINS, PIDController, PIDOutput, WaypointPID
-from .route_planner import (GPS_SCALE, RoadOption, RoutePlanner,
-                            downsample_route, gps_to_metres, road_option_value)
 from .sensor_input import (CarlaSensorDecoder, ModelInputBuilder, SensorFrame,
                            SensorInputError, bgra_depth_to_metres, bgra_to_rgb,
                            local_target, x13_sensor_rig)

@@ -37,10 +37,10 @@ from skge_mm.agents.agent_settings import AgentSettings
 from skge_mm.agents.leaderboard_base import Track
 from skge_mm.agents.model_loading import build_driving_model
 from skge_mm.agents.remote import remote_protocol as wire
-from skge_mm.agents.route_planner import RoadOption
 from skge_mm.agents.sensor_input import x13_sensor_rig
 from skge_mm.agents.skge_agent import SKGEAgent
 from skge_mm.agents.vehicle_control import PlainVehicleControl
+from skge_mm.datasets.route_planner import RoadOption
 
 WARNING, ERROR = 30, 40
 #: longest time a started frame may take to arrive, s

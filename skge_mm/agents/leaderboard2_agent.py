@@ -30,8 +30,8 @@ from typing import Any, Optional, Sequence, Tuple
 from skge_mm.agents.leaderboard_base import (LEADERBOARD_AVAILABLE,
                                              PLAN_SAMPLE_DISTANCE,
                                              AutonomousAgent, Track)
-from skge_mm.agents.route_planner import downsample_route
 from skge_mm.agents.skge_agent import SKGEAgent
+from skge_mm.datasets.route_planner import downsample_route
 
 
 def _is_leaderboard2(base: type) -> bool:

@@ -8,7 +8,7 @@ is tested the same with or without CARLA.
 from enum import Enum
 from typing import Any, List, Sequence, Tuple
 
-from .route_planner import downsample_route
+from skge_mm.datasets.route_planner import downsample_route
 
 #: the leaderboard's down-sampling distance for the plan handed to agents
 PLAN_SAMPLE_DISTANCE = 50

@@ -17,8 +17,8 @@ import numpy as np
 
 from skge_mm.datasets.carla_io import decode_depth
 from skge_mm.datasets.ego_frame import to_ego_frame
+from skge_mm.datasets.route_planner import GPS_MEAN, GPS_SCALE, gps_to_metres
 from skge_mm.datasets.transforms import CarlaCenterCrop, PackDrivingInputs
-from .route_planner import GPS_MEAN, GPS_SCALE, gps_to_metres
 
 #: x13's sensor ids (see :func:`x13_sensor_rig`)
 X13_SENSOR_IDS = dict(rgb='rgb', depth='depth', gps='gps', imu='imu',

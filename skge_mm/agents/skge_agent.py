@@ -26,11 +26,11 @@ from skge_mm.agents.inference_backends import (InferenceBackend, batch_of,
 from skge_mm.agents.leaderboard_base import AutonomousAgent, Track
 from skge_mm.agents.model_loading import build_driving_model, depth_rounding_of
 from skge_mm.agents.pid import WaypointPID
-from skge_mm.agents.route_planner import RoutePlanner, road_option_value
 from skge_mm.agents.sensor_input import (CarlaSensorDecoder, ModelInputBuilder,
                                          SensorInputError, x13_sensor_rig)
 from skge_mm.agents.vehicle_control import make_vehicle_control
 from skge_mm.datasets.carla_io import CarlaDataError
+from skge_mm.datasets.route_planner import RoutePlanner, road_option_value
 from skge_mm.structures import DrivingDataSample
 
 WARNING = 30

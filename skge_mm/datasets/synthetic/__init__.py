@@ -1,5 +1,5 @@
 """A small deterministic driving simulator writing the TransFuser layout."""
-from .expert import Expert, PIDController, RoutePlanner
+from .expert import Expert, PIDController
 from .renderer import Renderer
 from .road_map import RoadMap
 from .sensors import LidarSensor, PinholeCamera
@@ -9,5 +9,5 @@ from .writer import SyntheticRoute, make_synthetic_dataset
 
 __all__ = ['SyntheticWorld', 'Observation', 'VehicleControl', 'RoadMap',
            'Renderer', 'PinholeCamera', 'LidarSensor', 'Expert',
-           'PIDController', 'RoutePlanner', 'SyntheticRoute',
+           'PIDController', 'SyntheticRoute',
            'make_synthetic_dataset']

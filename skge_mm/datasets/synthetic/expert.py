@@ -1,7 +1,8 @@
 """The TF-2021 / x13 autopilot, driving the synthetic world.
 
 Same controller as TransFuser-2021's ``auto_pilot``
-(docs/data.md#built-in-world): route planners on the GPS-style measurement
+(docs/data.md#built-in-world): route planners
+(``skge_mm.datasets.route_planner.RoutePlanner``) on the GPS-style measurement
 frame (near node 4 m / 50 m on the dense route, far node 7.5 m / 25 m on the
 sparse one), lateral PID (1.25, 0.75, 0.3, n=40) on the angle to the near node
 / 90, longitudinal PID (5.0, 0.5, 1.0, n=40) on clip(target - speed, 0, 0.25),
@@ -14,6 +15,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
+from ..route_planner import RoutePlanner
 from .contacts import footprints_overlap
 from .geometry import Polyline
 from .gnss import world_to_measurement
@@ -34,39 +36,19 @@ class PIDController:
         return self.K_P * error + self.K_I * integral + self.K_D * derivative
 
 
-class RoutePlanner:
-    """TF-2021's RoutePlanner: pops nodes within ``min_distance``.
+def command_nodes(route: Polyline, sample_factor: float = 50.0) -> List:
+    """Indices of the expert's sparse (far-node) route.
 
-    Args:
-        route: [(xy [2] in the measurement frame, RoadOption), ...].
+    Keeps the first point, every option change, a point once more than
+    ``sample_factor`` metres were travelled since the last kept one, and
+    the last point. Not the leaderboard's ``downsample_route``
+    (``skge_mm.datasets.route_planner``): the distance here includes the
+    segment into the point, so on a straight 1 m route this keeps every
+    51st point where the leaderboard keeps every 52nd, and there is no
+    lane-change rule (the synthetic towns have no lane changes). The
+    recorded datasets and the expert's closed-loop scores come from this
+    one.
     """
-
-    def __init__(self, route: List[Tuple[np.ndarray, int]],
-                 min_distance: float, max_distance: float):
-        self.route = deque(route)
-        self.min_distance, self.max_distance = min_distance, max_distance
-
-    def run_step(self, gps: np.ndarray) -> Tuple[np.ndarray, int]:
-        if len(self.route) == 1:
-            return self.route[0]
-        to_pop, farthest, cumulative = 0, -np.inf, 0.0
-        for i in range(1, len(self.route)):
-            if cumulative > self.max_distance:
-                break
-            cumulative += np.linalg.norm(self.route[i][0] -
-                                         self.route[i - 1][0])
-            distance = np.linalg.norm(self.route[i][0] - gps)
-            if distance <= self.min_distance and distance > farthest:
-                farthest, to_pop = distance, i
-        for _ in range(to_pop):
-            if len(self.route) > 2:
-                self.route.popleft()
-        return self.route[1]
-
-
-def downsample_route(route: Polyline, sample_factor: float = 50.0) -> List:
-    """Leaderboard ``downsample_route``: keep option changes, every
-    ``sample_factor`` metres, and the last point (indices)."""
     keep, dist = [], 0.0
     for i in range(len(route.points)):
         if i > 0:
@@ -98,11 +80,11 @@ class Expert:
         self.world = world
         dense = route.resample(1.0)  # the leaderboard's 1 m dense plan
         meas = [world_to_measurement(*p) for p in dense.points]
-        self.waypoint_planner = RoutePlanner(
-            list(zip(meas, dense.options.tolist())), 4.0, 50.0)
-        sparse = downsample_route(dense)
-        self.command_planner = RoutePlanner(
-            [(meas[i], int(dense.options[i])) for i in sparse], 7.5, 25.0)
+        self.waypoint_planner = RoutePlanner(4.0, 50.0)
+        self.waypoint_planner.set_nodes(zip(meas, dense.options.tolist()))
+        self.command_planner = RoutePlanner(7.5, 25.0)
+        self.command_planner.set_nodes(
+            (meas[i], int(dense.options[i])) for i in command_nodes(dense))
         self.turn_controller = PIDController(1.25, 0.75, 0.3, n=40)
         self.speed_controller = PIDController(5.0, 0.5, 1.0, n=40)
         self.cleared_stops: set = set()

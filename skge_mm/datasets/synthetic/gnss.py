@@ -2,13 +2,15 @@
 
 CARLA's geo-reference is (0, 0): world (x east, y south) → (lat, lon) by its
 Mercator formula; the TF-2021 agents scale (lat, lon) by (111324.60662786,
-111319.490945) to metres, giving measurement x ≈ -1.000046 y_world (north)
-and y = x_world (east). The compass is 0 north, clockwise: yaw + pi/2.
+111319.490945) to metres (``route_planner.gps_to_metres``), giving
+measurement x ≈ -1.000046 y_world (north) and y = x_world (east). The
+compass is 0 north, clockwise: yaw + pi/2.
 """
 import numpy as np
 
+from ..route_planner import gps_to_metres
+
 EARTH_RADIUS_EQUA = 6378137.0
-GPS_SCALE = np.array([111324.60662786, 111319.490945])
 
 
 def world_to_gnss(x: float, y: float):
@@ -20,7 +22,7 @@ def world_to_gnss(x: float, y: float):
 
 def gnss_to_measurement(lat: float, lon: float) -> np.ndarray:
     """(lat, lon) → measurement (x, y) metres, as the TF-2021 agents do."""
-    return np.array([lat, lon]) * GPS_SCALE
+    return gps_to_metres((lat, lon))
 
 
 def world_to_measurement(x: float, y: float) -> np.ndarray:

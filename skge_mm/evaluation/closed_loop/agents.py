@@ -16,8 +16,8 @@ from typing import Callable, Dict, List, Optional
 import numpy as np
 
 from ...agents.leaderboard_base import AutonomousAgent, Track
-from ...agents.route_planner import gps_to_metres
 from ...agents.vehicle_control import make_vehicle_control
+from ...datasets.route_planner import gps_to_metres
 
 AGENT_NAMES = ('model', 'expert', 'brake', 'straight')
 

@@ -27,7 +27,7 @@ import numpy as np
 from mmengine.logging import print_log
 from tqdm import tqdm
 
-from ...agents.route_planner import RoadOption
+from ...datasets.route_planner import RoadOption
 from ...datasets.synthetic.geometry import Polyline
 from ...datasets.synthetic.gnss import world_to_gnss
 from ...datasets.synthetic.world import SyntheticWorld

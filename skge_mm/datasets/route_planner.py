@@ -1,6 +1,10 @@
-"""GPS route handling of the TransFuser-2021 / x13 agents.
+"""GPS route handling of TransFuser-2021 / x13: the one route planner.
 
-See docs/evaluation.md#driving-agent.
+See docs/evaluation.md#driving-agent. The CARLA agents
+(``skge_mm.agents``) and the synthetic world's expert
+(``skge_mm.datasets.synthetic.expert``) both follow their route with
+:class:`RoutePlanner`; the agents down-sample the leaderboard's dense plan
+with :func:`downsample_route`. Pure numpy, imports nothing of skge_mm.
 
 Positions are in the measurement frame of the dataset: ``(lat, lon)``
 times the CARLA 0.9.10 scale, i.e. x ≈ north, y ≈ east, metres.
@@ -8,7 +12,7 @@ times the CARLA 0.9.10 scale, i.e. x ≈ north, y ≈ east, metres.
 import math
 from collections import deque
 from enum import IntEnum
-from typing import Any, Deque, List, Sequence, Tuple
+from typing import Any, Deque, Iterable, List, Sequence, Tuple
 
 import numpy as np
 
@@ -99,7 +103,10 @@ class RoutePlanner:
     (always leaving two), and returns ``route[1]``. With one node left it
     returns that node. x13's agent uses ``RoutePlanner(4.0, 50.0)`` on the
     leaderboard's 50 m-down-sampled GPS plan; its training targets came from
-    ``RoutePlanner(7.5, 25.0)``.
+    ``RoutePlanner(7.5, 25.0)``. The synthetic expert runs
+    ``RoutePlanner(4.0, 50.0)`` on its dense 1 m route (near node) and
+    ``RoutePlanner(7.5, 25.0)`` on the sparse one (far node), both loaded
+    with :meth:`set_nodes`.
 
     Args:
         min_distance: a node this close (metres) counts as reached.
@@ -136,6 +143,18 @@ class RoutePlanner:
             else:
                 xy = np.array(_location_xyz(pos)[:2]) - self.mean
             self.route.append((xy, cmd))
+
+    def set_nodes(self, nodes: Iterable[Tuple[Sequence[float], Any]]
+                  ) -> None:
+        """Load a route already in metres.
+
+        Args:
+            nodes: ``(xy, command)`` pairs, xy float [2] in the measurement
+                frame (metres, used as they are: ``mean`` is not applied).
+        """
+        self.route.clear()
+        for xy, cmd in nodes:
+            self.route.append((np.asarray(xy, dtype=np.float64), cmd))
 
     def run_step(self, gps: Sequence[float]) -> Tuple[np.ndarray, Any]:
         """Advance along the route and return the next node ``(xy, cmd)``.
