@@ -156,6 +156,26 @@ def test_route_planner_gps_route_in_metres():
         RoutePlanner(4.0, 50.0).run_step([0.0, 0.0])
 
 
+def test_route_planner_set_nodes_keeps_metres():
+    nodes = [([0, 0], 4), ([3.0, 0.0], 4), (np.array([6, 0.5]), 1)]
+    planner = RoutePlanner(4.0, 50.0, mean=(1.0, 1.0))
+    planner.set_nodes(nodes)  # metres as given: no mean, no scale
+    assert [(xy.tolist(), c) for xy, c in planner.route] == [
+        ([0.0, 0.0], 4), ([3.0, 0.0], 4), ([6.0, 0.5], 1)]
+    assert all(xy.dtype == np.float64 for xy, _ in planner.route)
+    assert planner.run_step([0.0, 0.0])[0].tolist() == [6.0, 0.5]
+
+
+def test_expert_command_nodes_differ_from_the_leaderboard_by_one():
+    from skge_mm.datasets.synthetic.expert import command_nodes
+    from skge_mm.datasets.synthetic.geometry import Polyline
+    points = np.stack([np.arange(201.0), np.zeros(201)], 1)
+    assert command_nodes(Polyline(points)) == [0, 51, 102, 153, 200]
+    route = [(_transform(float(i), 0.0), RoadOption.LANEFOLLOW)
+             for i in range(201)]
+    assert agents.downsample_route(route, 50) == [0, 52, 104, 156, 200]
+
+
 def _transform(x, y):
     return SimpleNamespace(location=SimpleNamespace(x=x, y=y, z=0.0))
 
