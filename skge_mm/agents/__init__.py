@@ -1,10 +1,16 @@
 """CARLA leaderboard agent: sensors → driving model → PID/MLP fusion.
 
+The route planner and GPS helpers live in ``skge_mm.datasets.route_planner``
+(the synthetic world's expert uses them too) and are exported here too.
+
 Names are imported from their modules on first use
 (:mod:`skge_mm.utils.lazy_exports`)."""
 from skge_mm.utils.lazy_exports import lazy_exports
 
 __getattr__, __all__ = lazy_exports(__name__, {
+    'skge_mm.datasets.route_planner': [
+        'GPS_SCALE', 'RoadOption', 'RoutePlanner', 'downsample_route',
+        'gps_to_metres', 'road_option_value'],
     '.agent_settings': [
         'AgentSettings', 'load_agent_settings'],
     '.control_fusion': [
@@ -24,9 +30,6 @@ __getattr__, __all__ = lazy_exports(__name__, {
     '.pid': [
         'SPEED_GAINS', 'TURN_GAINS', 'PIDController', 'PIDOutput',
         'WaypointPID'],
-    '.route_planner': [
-        'GPS_SCALE', 'RoadOption', 'RoutePlanner', 'downsample_route',
-        'gps_to_metres', 'road_option_value'],
     '.sensor_input': [
         'CarlaSensorDecoder', 'ModelInputBuilder', 'SensorFrame',
         'SensorInputError', 'bgra_depth_to_metres', 'bgra_to_rgb',

@@ -7,7 +7,7 @@ from skge_mm.utils.lazy_exports import lazy_exports
 
 __getattr__, __all__ = lazy_exports(__name__, {
     '.expert': [
-        'Expert', 'PIDController', 'RoutePlanner'],
+        'Expert', 'PIDController'],
     '.renderer': [
         'Renderer'],
     '.road_map': [
