@@ -1,4 +1,5 @@
-"""tools/benchmark.py and skge_mm.benchmarking: table, JSON, stage sums.
+"""tools/benchmark.py (its sub-commands, model in full) and
+skge_mm.benchmarking: table, JSON, stage sums.
 
 No timing is asserted: only structure, consistency between the totals and
 the stage breakdown, and machine-independent numbers (parameter counts).
@@ -7,6 +8,7 @@ import io
 import json
 import logging
 import runpy
+import subprocess
 import sys
 from pathlib import Path
 
@@ -40,7 +42,7 @@ def cli_run():  # the tests using it are slow (a child process measures)
     saved = sys.stdout, sys.stderr
     sys.stdout, sys.stderr = out, err
     try:
-        code = TOOL_MAIN([X13, '--repeats', '2', '--warmup', '1',
+        code = TOOL_MAIN(['model', X13, '--repeats', '2', '--warmup', '1',
                           '--threads', '1', '--json',
                           '--reference', 'x13 elsewhere=400'])
     finally:
@@ -98,8 +100,79 @@ def test_cli_prints_the_table_on_stderr(cli_run):
 
 def test_cli_rejects_a_malformed_reference(capsys):
     with pytest.raises(SystemExit):
-        TOOL_MAIN([X13, '--reference', 'x13'])
+        TOOL_MAIN(['model', X13, '--reference', 'x13'])
     assert 'LABEL=MS' in capsys.readouterr().err
+
+
+def test_help_lists_the_sub_commands(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        TOOL_MAIN(['--help'])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    for command in ('model', 'agent', 'data', 'sdc', 'remote'):
+        assert f'\n    {command} ' in out
+    with pytest.raises(SystemExit) as exit_:
+        TOOL_MAIN(['agent', '--help'])
+    out = capsys.readouterr().out
+    assert exit_.value.code == 0 and ' agent [-h] ' in out
+    assert '--backends' in out and '--reference' not in out
+
+
+def test_a_missing_or_unknown_sub_command_is_one_line(capsys):
+    for argv, start in (([], 'error: COMMAND: required'),
+                        (['fast'], "error: COMMAND: invalid choice: 'fast'")):
+        with pytest.raises(SystemExit) as exit_:
+            TOOL_MAIN(argv)
+        assert exit_.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(start), err
+
+
+#: runs tools/benchmark.py argv with the __init__ of skge_mm and
+#: skge_mm.utils skipped, then prints the heavy modules it imported: what
+#: the tool and skge_mm.benchmarking import themselves
+_OWN_IMPORTS = """
+import os, runpy, sys, types
+root, sys.argv = sys.argv[1], ['benchmark.py'] + sys.argv[2:]
+for name in ('skge_mm', 'skge_mm.utils'):
+    package = types.ModuleType(name)
+    package.__path__ = [os.path.join(root, *name.split('.'))]
+    sys.modules[name] = package
+try:
+    runpy.run_path(os.path.join(root, 'tools', 'benchmark.py'),
+                   run_name='__main__')
+except SystemExit:
+    pass
+import skge_mm.benchmarking
+print(sorted(m for m in ('torch', 'mmseg', 'mmcv') if m in sys.modules),
+      file=sys.stderr)
+"""
+
+
+@pytest.mark.parametrize('command', ['', 'model', 'agent', 'data', 'sdc',
+                                     'remote'])
+def test_help_imports_nothing_heavy(command):
+    """``--help`` of the tool and of each sub-command, and importing
+    ``skge_mm.benchmarking``, import no torch (``import skge_mm`` itself is
+    not measured here)."""
+    argv = [command, '--help'] if command else ['--help']
+    proc = subprocess.run([sys.executable, '-c', _OWN_IMPORTS, str(REPO),
+                           *argv],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert 'usage: benchmark.py' in proc.stdout
+    assert proc.stderr.strip().splitlines()[-1] == '[]', proc.stderr[-2000:]
+
+
+def test_sdc_command_checks_both_grids(tmp_path, capsys):
+    out = tmp_path / 'sdc.json'
+    code = TOOL_MAIN(['sdc', '--size', '32', '--repeats', '1', '--json',
+                      str(out)])
+    assert code == 0
+    result = json.loads(out.read_text())
+    assert result['identical'] is True and result['batch'] == 1
+    assert result['SDCBEV (ours)'] > 0
+    assert result['x13 gen_top_view_sc (port)'] > 0
 
 
 def test_json_mode_moves_console_logs_to_stderr():

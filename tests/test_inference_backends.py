@@ -407,29 +407,33 @@ def test_compile_backend_matches_eager(model, sample):
 
 
 # --------------------------------------------------------------------------
-# tools/benchmark_agent.py
+# tools/benchmark.py agent
 # --------------------------------------------------------------------------
 
-#: tools/benchmark_agent.py's main(argv), run in this process
-BENCH_MAIN = runpy.run_path(str(REPO / 'tools' / 'benchmark_agent.py'))[
-    'main']
+#: tools/benchmark.py's main(argv), run in this process
+_TOOL_MAIN = runpy.run_path(str(REPO / 'tools' / 'benchmark.py'))['main']
+
+
+def bench_main(argv):
+    """``tools/benchmark.py agent ARGV`` in this process."""
+    return _TOOL_MAIN(['agent', *argv])
 
 
 def test_benchmark_tool_names_a_missing_file(tmp_path, capsys):
     with pytest.raises(SystemExit) as err:
-        BENCH_MAIN([str(tmp_path / 'gone.py'), 'none'])
+        bench_main([str(tmp_path / 'gone.py'), 'none'])
     assert err.value.code == 2
     line = capsys.readouterr().err.strip().splitlines()[-1]
     assert line.startswith('error: ') and 'gone.py' in line
     with pytest.raises(SystemExit):
-        BENCH_MAIN([str(X13_CONFIG), 'none', '--backends', 'tensorrt'])
+        bench_main([str(X13_CONFIG), 'none', '--backends', 'tensorrt'])
     assert 'tensorrt' in capsys.readouterr().err
 
 
 @pytest.mark.slow
 def test_benchmark_tool_reports_every_backend(tiny_config, capsys):
     pytest.importorskip('onnxruntime')
-    BENCH_MAIN([tiny_config, 'none', '--backends', 'eager', 'onnx',
+    bench_main([tiny_config, 'none', '--backends', 'eager', 'onnx',
                 '--ticks', '2', '--warmup', '1', '--json'])
     out = capsys.readouterr()
     report = json.loads(out.out)

@@ -1070,12 +1070,12 @@ def test_serve_agent_one_line_errors(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_benchmark_remote_prints_the_table(capsys):
-    benchmark = _tool('benchmark_remote')
-    benchmark.main(['--server', 'thread', '--ticks', '5', '--warmup', '1',
-                    '--sizes', '40x30', '0x0'])
+    benchmark = _tool('benchmark')
+    benchmark.main(['remote', '--server', 'thread', '--ticks', '5',
+                    '--warmup', '1', '--sizes', '40x30', '0x0'])
     out = capsys.readouterr().out.splitlines()
     assert out[1].startswith('| cameras | payload KiB | ticks | median ms')
     assert out[3].startswith('| 2 x 40x30 BGRA | 10 | 5 |')  # 9.9 KiB
     assert out[4].startswith('| none | 0 | 5 |')
     with pytest.raises(SystemExit):
-        benchmark.main(['--sizes', '40x'])
+        benchmark.main(['remote', '--sizes', '40x'])

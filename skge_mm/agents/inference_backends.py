@@ -15,8 +15,8 @@ data_samples=[...])``.
   converted or checked).
 - ``'compile'``: the model's weights in channels-last memory format (in
   place) and each stage (Encoder A, seg decoder, SDC, Encoder B, heads)
-  wrapped in ``torch.compile``, as ``tools/benchmark.py --compile
-  --channels-last`` measures it.
+  wrapped in ``torch.compile``, as ``tools/benchmark.py model
+  --compile --channels-last`` measures it.
 - ``'onnx'``: the graph of ``tools/export_onnx.py`` on ONNX Runtime's CPU
   provider (inputs and outputs of docs/deployment.md#onnx-export).
 
@@ -231,7 +231,7 @@ def _channels_last(inputs: Dict[str, Tensor]) -> Dict[str, Tensor]:
 class CompiledBackend(InferenceBackend):
     """Channels-last weights and ``torch.compile`` of each driver stage.
 
-    The model is changed in place, exactly as ``tools/benchmark.py
+    The model is changed in place, exactly as ``tools/benchmark.py model
     --compile --channels-last`` measures it
     (``skge_mm.benchmarking.prepare_variant``): its weights become
     channels-last and its five stage attributes (``DRIVER_STAGES``: Encoder

@@ -1,31 +1,25 @@
 """Throughput of the data side: synthetic generator and dataset loader.
 
-    python tools/benchmark_data.py [--frames 60] [--workers 2]
-        [--batches 10] [--batch-size 8] [--real ROUTES_DIR]
-        [--real-route Town10_tiny]
-
-Prints a table: generator frames/s on one core (render only, and render +
-write of all modalities) and loader samples/s through a DataLoader with
-``--workers`` workers (synthetic data, and with ``--real`` one route of a
-folder of real routes).
+Measures ``tools/benchmark.py data``: generator frames/s on one core
+(render only, and render + write of all modalities;
+docs/data.md#built-in-world) and loader samples/s of
+``CarlaTransFuserDataset`` through a ``DataLoader`` (synthetic data, and
+optionally one route of a folder of real routes;
+docs/data.md#dataset-layout). :func:`data_table` formats the rows.
 """
-import argparse
 import os
 import os.path as osp
-import sys
 import tempfile
 import time
-from typing import List, Optional
+from typing import Iterator, List, Optional, Tuple
 
 import torch
 from mmengine.dataset import DefaultSampler, pseudo_collate
-from mmengine.logging import print_log
 from mmengine.registry import init_default_scope
 from mmseg.registry import DATASETS
 
-import skge_mm  # noqa: F401  (registers the components)
+# (importing skge_mm.datasets registers the dataset and PIPELINE's types)
 from skge_mm.datasets.synthetic import SyntheticWorld, make_synthetic_dataset
-from skge_mm.utils import cli
 
 #: frames of the generated route: N - 5 loader samples (x13's 3 waypoints)
 MIN_FRAMES = 6
@@ -35,19 +29,8 @@ PIPELINE = [dict(type='LoadCarlaRGB'), dict(type='LoadCarlaDepth'),
             dict(type='LidarToHistogram'), dict(type='CarlaCenterCrop'),
             dict(type='PackDrivingInputs')]
 
-
-def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
-    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--frames', type=cli.positive_int, default=60)
-    parser.add_argument('--workers', type=cli.non_negative_int, default=2)
-    parser.add_argument('--batches', type=cli.positive_int, default=10)
-    parser.add_argument('--batch-size', type=cli.positive_int, default=8)
-    parser.add_argument('--real', metavar='ROUTES_DIR', default=None,
-                        help='also time the loader on a folder of real '
-                        'routes (docs/data.md#dataset-layout)')
-    parser.add_argument('--real-route', default='Town10_tiny',
-                        help='the route of --real to load')
-    return parser.parse_args(argv)
+#: one measurement: (what, unit, value)
+Row = Tuple[str, str, float]
 
 
 def render_fps(frames: int) -> float:
@@ -62,6 +45,7 @@ def render_fps(frames: int) -> float:
 
 
 def write_fps(out_dir: str, frames: int) -> float:
+    """Frames/s of generating and writing one route of every modality."""
     start = time.perf_counter()
     make_synthetic_dataset(out_dir, num_routes=1, frames_per_route=frames,
                            seed=0, progress=False)
@@ -70,6 +54,8 @@ def write_fps(out_dir: str, frames: int) -> float:
 
 def loader_sps(data_root: str, town: str, workers: int, batches: int,
                batch_size: int) -> float:
+    """Samples/s of ``batches`` batches after the first (worker start-up
+    is not throughput), shuffled, all modalities."""
     dataset = DATASETS.build(dict(
         type='CarlaTransFuserDataset', data_root=data_root, routes=[town],
         pipeline=PIPELINE, modalities=('rgb', 'depth', 'seg', 'lidar')))
@@ -86,7 +72,8 @@ def loader_sps(data_root: str, town: str, workers: int, batches: int,
     return samples / (time.perf_counter() - start)
 
 
-def _cycle(loader, n: int):
+def _cycle(loader, n: int) -> Iterator:
+    """``n`` batches of ``loader``, starting over when it runs out."""
     count = 0
     while count < n:
         for batch in loader:
@@ -96,44 +83,47 @@ def _cycle(loader, n: int):
                 return
 
 
-@cli.tool_main
-def main(argv: Optional[List[str]] = None) -> int:
-    """Measure and print the table; returns the exit code (0)."""
-    args = parse_args(argv)
-    if args.frames < MIN_FRAMES:
-        raise cli.CLIError('--frames', f'must be >= {MIN_FRAMES} (the loader '
-                           f'needs samples), got {args.frames}')
-    if args.real:
-        cli.check_input_dir(args.real, '--real folder')
-        if not osp.isdir(osp.join(args.real, args.real_route)):
-            raise cli.CLIError('--real-route', f'{args.real} holds no route '
-                               f'folder {args.real_route!r}')
+def benchmark_data(frames: int = 60, workers: int = 2, batches: int = 10,
+                   batch_size: int = 8, real: Optional[str] = None,
+                   real_route: str = 'Town10_tiny') -> List[Row]:
+    """Measure the generator and the loader (one torch thread).
+
+    Args:
+        frames: frames of the generated route (>= :data:`MIN_FRAMES`).
+        workers: ``DataLoader`` worker processes.
+        batches: timed batches per loader row.
+        batch_size: samples per batch.
+        real: also time the loader on this folder of real routes.
+        real_route: the route of ``real`` to load.
+
+    Returns:
+        The rows ``(what, unit, value)``.
+    """
     init_default_scope('mmseg')
     torch.set_num_threads(1)
     rows = [('generator: render camera + LiDAR (1 core)', 'frames/s',
-             render_fps(args.frames)),]
+             render_fps(frames))]
     with tempfile.TemporaryDirectory() as tmp:
         rows.append(('generator: render + write all modalities (1 core)',
-                     'frames/s', write_fps(tmp, args.frames)))
-        rows.append((f'loader: synthetic, {args.workers} workers',
-                     'samples/s', loader_sps(tmp, 'Synth01_tiny',
-                                             args.workers, args.batches,
-                                             args.batch_size)))
-        if args.real:
+                     'frames/s', write_fps(tmp, frames)))
+        rows.append((f'loader: synthetic, {workers} workers', 'samples/s',
+                     loader_sps(tmp, 'Synth01_tiny', workers, batches,
+                                batch_size)))
+        if real:
             os.environ.setdefault('SKGE_MM_CACHE_DIR',
                                   osp.join(tmp, 'cache'))
-            rows.append((f'loader: real route {args.real_route}, '
-                         f'{args.workers} workers', 'samples/s',
-                         loader_sps(args.real, args.real_route, args.workers,
-                                    args.batches, args.batch_size)))
+            rows.append((f'loader: real route {real_route}, {workers} '
+                         'workers', 'samples/s',
+                         loader_sps(real, real_route, workers, batches,
+                                    batch_size)))
+    return rows
+
+
+def data_table(rows: List[Row]) -> str:
+    """The rows of :func:`benchmark_data` as a text table."""
     width = max(len(r[0]) for r in rows)
     lines = [f'{"what":<{width}} | {"value":>8} | unit',
              f'{"-" * width}-|-{"-" * 8}-|-{"-" * 9}']
     lines += [f'{name:<{width}} | {value:8.1f} | {unit}'
               for name, unit, value in rows]
-    print_log('\n' + '\n'.join(lines), 'current')
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())
+    return '\n'.join(lines)
