@@ -101,23 +101,26 @@ def _export(model: torch.nn.Module, crop_size: int, folder: str) -> str:
                        osp.join(folder, 'agent_benchmark.onnx'))
 
 
-def start_backend(settings: AgentSettings, seed: int, plans: tuple,
+def start_backend(settings: AgentSettings, backend: str,
+                  onnx_path: Optional[str], seed: int, plans: tuple,
                   folder: str) -> BackendRun:
-    """A fresh model and agent on ``settings.backend``, its start-up timed.
+    """A fresh model and agent on ``backend``, its start-up timed.
 
     The model gets random weights seeded by ``seed`` when
-    ``settings.checkpoint`` is None. ``onnx`` without
-    ``settings.onnx_path`` exports the fresh model to ``folder`` first (not
-    timed).
+    ``settings.checkpoint`` is None. ``onnx`` without ``onnx_path``
+    exports the fresh model to ``folder`` first (not timed).
     """
     if settings.checkpoint is None:
         torch.manual_seed(seed)
     model = build_driving_model(settings.config, settings.checkpoint,
                                 settings.device)
-    if settings.backend == 'onnx' and settings.onnx_path is None:
-        settings = dataclasses.replace(
-            settings, onnx_path=_export(model, settings.crop_size, folder))
+    if backend != 'onnx':
+        onnx_path = None
+    elif onnx_path is None:
+        onnx_path = _export(model, settings.crop_size, folder)
         model.to(settings.device)
+    settings = dataclasses.replace(settings, backend=backend,
+                                   onnx_path=onnx_path)
     start = time.perf_counter()
     agent = ServedSKGEAgent(settings, model)
     run = BackendRun(agent, time.perf_counter() - start)
@@ -216,10 +219,7 @@ def benchmark_agent(config: str, checkpoint: Optional[str],
     settings = AgentSettings(config=config, checkpoint=checkpoint,
                              device=device)
     with tempfile.TemporaryDirectory() as folder:
-        runs = [start_backend(dataclasses.replace(
-                    settings, backend=name,
-                    onnx_path=onnx if name == 'onnx' else None),
-                    seed, plans, folder)
+        runs = [start_backend(settings, name, onnx, seed, plans, folder)
                 for name in backends]
         report['load_before'] = list(os.getloadavg())
         load = run_ticks(runs, frames, warmup)
