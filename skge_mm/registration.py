@@ -13,7 +13,6 @@ from .utils.mmcv_ext_fallback import install_mmcv_ext_standin
 install_mmcv_ext_standin()  # must run before anything imports mmseg
 check_mmcv_version()
 
-from . import models  # noqa: E402,F401  (its __init__ imports every part)
 from .datasets import carla_transfuser_dataset  # noqa: E402,F401
 from .datasets import synthetic_carla_dataset  # noqa: E402,F401
 from .datasets import transforms  # noqa: E402,F401
@@ -21,6 +20,10 @@ from .engine import hooks, mgn, rng_state  # noqa: E402,F401
 from .engine.plain_checkpoint import register_numpy_safe_globals  # noqa: E402
 from .evaluation.metrics import driving_metric  # noqa: E402,F401
 from .evaluation.metrics import driving_score  # noqa: E402,F401
+from .models import view_transforms  # noqa: E402,F401
+from .models import (backbones, data_preprocessors, heads,  # noqa: E402,F401
+                     losses, necks, segmentors)
+from .models import utils as model_utils  # noqa: E402,F401
 from .testing import toy_driving  # noqa: E402,F401
 from .visualization import optional_tensorboard  # noqa: E402,F401
 

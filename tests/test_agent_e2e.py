@@ -332,6 +332,6 @@ def test_agent_file_imports_as_a_top_level_module(monkeypatch):
 ])
 def test_agent_decodes_depth_as_the_config_trains(config, rounding):
     """The agent's depth decoding follows the config's LoadCarlaDepth."""
-    from skge_mm.agents.model_loading import depth_rounding_of
+    from skge_mm.apis.driver_builder import depth_rounding_of
     repo = Path(__file__).resolve().parents[1]
     assert depth_rounding_of(str(repo / config)) == rounding

@@ -17,10 +17,11 @@ import torch
 from mmengine.logging import MMLogger
 from torch import nn
 
-from skge_mm.benchmarking import (DRIVER_STAGES, BenchmarkSettings, PeakMemory,
-                                  StageTimer, add_ratios, benchmark_driver,
-                                  benchmark_table, prepare_variant,
-                                  route_logs_to_stderr, variants_for)
+from skge_mm.apis.model_variants import DRIVER_STAGES, prepare_variant
+from skge_mm.benchmarking import (BenchmarkSettings, PeakMemory, StageTimer,
+                                  add_ratios, benchmark_driver,
+                                  benchmark_table, route_logs_to_stderr,
+                                  variants_for)
 
 REPO = Path(__file__).resolve().parents[1]
 X13 = str(REPO / 'configs' / 'x13' / 'x13.py')

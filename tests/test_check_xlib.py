@@ -1,6 +1,6 @@
 """tools/check_xlib.py: the swin-t_s14_bev timm / mmseg pair agrees at
 window 8 and fails, naming the pad / shift order, at window 7; and the
-shared tensor comparison (skge_mm.utils.tensor_compare) it reports with."""
+shared tensor comparison (skge_mm.apis.parity) it reports with."""
 import json
 import runpy
 from pathlib import Path
@@ -10,14 +10,13 @@ import pytest
 import torch
 from torch import nn
 
-from skge_mm.benchmarking import load_model_config, set_swin_window
+from skge_mm.apis.driver_builder import load_model_config, set_swin_window
+from skge_mm.apis.parity import (DiscreteDiff, diff_table, discrete_diff,
+                                 seg_argmax_flips, tensor_diff)
+from skge_mm.apis.xlib_check import (XlibReport, compare_xlib, diagnose,
+                                     mask_near_ties_, randomise_weights_,
+                                     xlib_table)
 from skge_mm.testing.driving_inputs import SKY_DEPTH_M
-from skge_mm.utils.tensor_compare import (DiscreteDiff, diff_table,
-                                          discrete_diff, seg_argmax_flips,
-                                          tensor_diff)
-from skge_mm.verification import (XlibReport, compare_xlib, diagnose,
-                                  mask_near_ties_, randomise_weights_,
-                                  xlib_table)
 
 REPO = Path(__file__).resolve().parents[1]
 TIMM_CFG = str(REPO / 'configs' / 'skge' / 'swin-t_s14_bev.py')

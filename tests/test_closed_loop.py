@@ -380,10 +380,11 @@ def test_cli_results_round_trip_and_bad_routes(tmp_path, capsys):
 
 
 def test_model_agent_gets_the_runs_backend_and_control_option(monkeypatch):
-    from skge_mm.agents import model_loading, skge_agent
+    from skge_mm.agents import skge_agent
+    from skge_mm.apis import driver_builder
     from skge_mm.evaluation.closed_loop.runner import RunSettings, _factory
     seen = []
-    monkeypatch.setattr(model_loading, 'build_driving_model',
+    monkeypatch.setattr(driver_builder, 'build_driver',
                         lambda *args: 'the model')
     monkeypatch.setattr(skge_agent.SKGEAgent, 'configure',
                         lambda self, settings, model=None:

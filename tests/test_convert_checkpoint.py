@@ -570,3 +570,16 @@ def test_model_index_names_the_released_weights():
                                 'skgeswin/resolve/main/best_model.pth')
     assert '--from skgeswin' in entry['Metadata']['Weights_Format']
     assert entry['Config'] == str(SKGE_CFG.relative_to(REPO))
+
+
+def test_the_tools_formats_are_the_librarys():
+    """The tool lists its formats without importing torch (for --help)."""
+    import importlib.util
+
+    from skge_mm.models.utils import AUTHORS_FORMATS
+    spec = importlib.util.spec_from_file_location(
+        'convert_checkpoint_tool',
+        Path(__file__).resolve().parents[1] / 'tools/convert_checkpoint.py')
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    assert tuple(tool.DEFAULT_CONFIGS) == AUTHORS_FORMATS

@@ -1,4 +1,4 @@
-"""tools/export_onnx.py / skge_mm.deploy: trained models to ONNX, parity on
+"""tools/export_onnx.py / skge_mm.apis: trained models to ONNX, parity on
 driving frames of the config's own split, noise reported only."""
 import copy
 import importlib.util
@@ -20,18 +20,17 @@ from mmengine.optim import build_optim_wrapper
 from mmengine.registry import init_default_scope
 from mmseg.registry import DATASETS, MODELS
 
-from skge_mm.deploy import (AFTER_SDC, INPUT_NAMES, ON_ONNX_SDC, OUTPUT_NAMES,
-                            SEG_ARGMAX, DriverTensorModule, ExportFailedError,
-                            ExportReport, ParityReport, build_export_driver,
-                            check_parity, driving_frames, export_driver,
-                            export_onnx, format_parity, frame_indices,
-                            heads_on_sdc, resolve_exporter, written_opset)
+from skge_mm.apis import (AFTER_SDC, INPUT_NAMES, ON_ONNX_SDC, OUTPUT_NAMES,
+                          SEG_ARGMAX, DriverTensorModule, ExportFailedError,
+                          ExportReport, ParityReport, build_export_driver,
+                          check_parity, driving_frames, export_driver,
+                          export_onnx, format_parity, frame_indices,
+                          heads_on_sdc, resolve_exporter, written_opset)
+from skge_mm.apis.parity import DiscreteDiff, seg_argmax_flips, tensor_diff
 from skge_mm.testing.driving_inputs import (SKY_DEPTH_M,
                                             synthetic_driving_inputs)
 from skge_mm.utils.checkpoint_loading import (CheckpointLoadError,
                                               load_checkpoint_strict)
-from skge_mm.utils.tensor_compare import (DiscreteDiff, seg_argmax_flips,
-                                          tensor_diff)
 
 REPO = Path(__file__).resolve().parents[1]
 X13_CONFIG = REPO / 'configs' / 'x13' / 'x13.py'

@@ -19,11 +19,12 @@ from mmseg.registry import MODELS
 from torch import nn
 
 import skge_mm.agents as agents
-import skge_mm.agents.inference_backends as ib
 import skge_mm.agents.skge_agent as skge_agent
-from skge_mm.agents import (PARITY_ATOL, AgentSettings, BackendParityError,
-                            InferenceBackendError, SKGEAgent, batch_of,
-                            build_inference_backend, startup_sample)
+import skge_mm.apis.inference_backends as ib
+from skge_mm.agents import AgentSettings, SKGEAgent, startup_sample
+from skge_mm.apis.inference_backends import (PARITY_ATOL, BackendParityError,
+                                             InferenceBackendError, batch_of,
+                                             build_inference_backend)
 from skge_mm.testing import fake_driving_batch
 
 REPO = Path(__file__).resolve().parents[1]
@@ -78,7 +79,7 @@ def tiny_config(tmp_path):
 
 def test_eager_backend_is_the_models_predict_mode(model, sample):
     eager = build_inference_backend('eager', model)
-    assert isinstance(eager, agents.InferenceBackend)
+    assert isinstance(eager, ib.InferenceBackend)
     assert eager.parity is None and eager.model is model
     got = eager(fresh_batch(model, sample))
     batch = fresh_batch(model, sample)
@@ -190,7 +191,7 @@ def test_onnx_file_errors_name_onnx_path(model, sample, tmp_path):
 def test_onnx_without_onnxruntime_names_the_package(model, sample, tmp_path,
                                                     monkeypatch):
     for name in list(sys.modules):
-        if name == 'skge_mm.deploy' or name.startswith('skge_mm.deploy.'):
+        if name == 'skge_mm.apis' or name.startswith('skge_mm.apis.'):
             monkeypatch.delitem(sys.modules, name)
     monkeypatch.setitem(sys.modules, 'onnxruntime', None)
     path = tmp_path / 'model.onnx'
@@ -298,7 +299,7 @@ def test_settings_load_backend_fields_from_json_and_py(tmp_path,
 def onnx_file(model, sample, tmp_path_factory):
     """The tiny x13 exported at the agent's batch (1) and crop."""
     pytest.importorskip('onnxruntime')
-    from skge_mm.deploy import DriverTensorModule, export_onnx
+    from skge_mm.apis import DriverTensorModule, export_onnx
     path = tmp_path_factory.mktemp('onnx') / 'tiny_x13.onnx'
     inputs = fresh_batch(model, sample)['inputs']
     return export_onnx(DriverTensorModule(model).eval(), inputs, str(path))

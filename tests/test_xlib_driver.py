@@ -9,9 +9,9 @@ import torch
 from mmseg.registry import MODELS
 from test_xlib import randomise_
 
+from skge_mm.apis.xlib_check import mask_near_ties_
 from skge_mm.models.utils import swin_timm_to_mmseg
 from skge_mm.testing.driving_inputs import synthetic_driving_inputs
-from skge_mm.verification import mask_near_ties_
 
 SWIN_T = [96, 192, 384, 768]
 #: x13's task losses (not used here, but every SKGEDriver names them)

@@ -65,7 +65,7 @@ k + 1), so a drift of the machine's load affects them alike.
 CHECKPOINT ``none`` keeps random initial weights (``torch.manual_seed``
 of --seed before each build, so every backend drives the same weights).
 ``onnx`` without --onnx exports the model it benchmarks to a temporary
-file first (``skge_mm.deploy.export_onnx``, not timed). Exit status 2 with
+file first (``skge_mm.apis.export_onnx``, not timed). Exit status 2 with
 one line ``error: <file or setting>: <what>`` on a missing file, an
 unknown backend, a missing ONNX Runtime or C++ compiler, or a backend
 that fails its parity check.
@@ -275,7 +275,7 @@ def run_model(args: argparse.Namespace) -> int:
 
 def run_agent(args: argparse.Namespace) -> int:
     """``agent``: :func:`skge_mm.benchmarking.agent_tick.benchmark_agent`."""
-    from skge_mm.agents.inference_backends import INFERENCE_BACKENDS
+    from skge_mm.apis.inference_backends import INFERENCE_BACKENDS
     for name in args.backends:
         if name not in INFERENCE_BACKENDS:
             raise cli.CLIError('--backends', f'invalid choice: {name!r} '

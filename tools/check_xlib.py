@@ -24,9 +24,7 @@ import argparse
 import sys
 from typing import List, Optional
 
-from skge_mm.benchmarking import route_logs_to_stderr
 from skge_mm.utils import cli
-from skge_mm.verification import compare_xlib, xlib_table
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
@@ -57,6 +55,8 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the check; returns the exit code (0 pass, 1 fail, 2 bad use)."""
     args = parse_args(argv)
+    from skge_mm.apis.xlib_check import compare_xlib, xlib_table
+    from skge_mm.benchmarking import route_logs_to_stderr
     for config in (args.config_a, args.config_b):
         cli.check_input_file(config, 'config file')
     if args.json:

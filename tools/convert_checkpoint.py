@@ -27,14 +27,7 @@ from collections import OrderedDict
 from pathlib import Path
 from typing import List, Optional
 
-import torch
-from mmengine.registry import init_default_scope
-
-from skge_mm.models.utils import (AUTHORS_FORMATS, CheckpointConversionError,
-                                  authors_to_skge, skge_to_authors,
-                                  unwrap_state_dict, zero_unused_skgeswin)
 from skge_mm.utils import cli
-from skge_mm.utils.checkpoint_loading import read_checkpoint
 
 REPO = Path(__file__).resolve().parents[1]
 #: the config each of the authors' models converts into by default
@@ -54,9 +47,10 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     parser.add_argument('src', help='input checkpoint')
     parser.add_argument('dst', help='output file')
     way = parser.add_mutually_exclusive_group(required=True)
-    way.add_argument('--from', dest='src_format', choices=AUTHORS_FORMATS,
+    formats = tuple(DEFAULT_CONFIGS)  # the library's AUTHORS_FORMATS
+    way.add_argument('--from', dest='src_format', choices=formats,
                      help="the authors' format of SRC")
-    way.add_argument('--to', dest='dst_format', choices=AUTHORS_FORMATS,
+    way.add_argument('--to', dest='dst_format', choices=formats,
                      help="the authors' format to write")
     parser.add_argument('--config', default=None,
                         help='skge_mm config of the model (default: the '
@@ -67,25 +61,20 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def build_model(config: str) -> torch.nn.Module:
-    """The model of ``config`` (random weights; nothing is downloaded)."""
-    from mmseg.registry import MODELS
-
-    import skge_mm.registration  # noqa: F401  (registers the modules)
-    init_default_scope('mmseg')
-    cfg = cli.load_config(config)
-    with cli.building(config):
-        return MODELS.build(cfg.model)
-
-
 def convert(args: argparse.Namespace) -> List[str]:
     """Run the conversion; returns the summary lines."""
+    import torch
+
+    from skge_mm.apis.driver_builder import build_driver
+    from skge_mm.models.utils import (authors_to_skge, skge_to_authors,
+                                      unwrap_state_dict, zero_unused_skgeswin)
+    from skge_mm.utils.checkpoint_loading import read_checkpoint
     fmt = args.src_format or args.dst_format
     config = args.config or str(DEFAULT_CONFIGS[fmt])
     cli.check_output_file(args.dst, 'DST')
     obj = read_checkpoint(args.src)  # missing / corrupt / unsafe / no dict
     state, others = unwrap_state_dict(obj, args.src)
-    model = build_model(config)
+    model = build_driver(config, device='cpu', quiet=True)
     lines = [f'{args.src} -> {args.dst} (model of {config})']
     if args.src_format:
         out, unused = authors_to_skge(state, fmt, model, source=args.src)
@@ -124,6 +113,7 @@ def convert(args: argparse.Namespace) -> List[str]:
 def main(argv: Optional[List[str]] = None) -> int:
     """Convert and print a summary; errors exit with a one-line message."""
     args = parse_args(argv)
+    from skge_mm.models.utils import CheckpointConversionError
     try:
         lines = convert(args)
     except CheckpointConversionError as exc:

@@ -17,17 +17,13 @@ import argparse
 import sys
 from typing import Dict, List, Optional
 
-import torch
-
-from skge_mm.models.utils import (find_swin_roots, swin_mmseg_to_timm,
-                                  swin_timm_to_mmseg)
 from skge_mm.utils import cli
-from skge_mm.utils.checkpoint_loading import read_checkpoint
 
-_CONVERTERS = {'mmseg': swin_timm_to_mmseg, 'timm': swin_mmseg_to_timm}
+#: --to → the converter of skge_mm.models.utils that writes that layout
+_CONVERTERS = {'mmseg': 'swin_timm_to_mmseg', 'timm': 'swin_mmseg_to_timm'}
 
 
-def _state_dict(obj: Dict) -> Dict[str, torch.Tensor]:
+def _state_dict(obj: Dict) -> Dict:
     for holder in ('state_dict', 'model'):
         if isinstance(obj.get(holder), dict):
             return obj[holder]
@@ -48,9 +44,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Convert, print a summary; returns 0 (errors exit with a message)."""
     args = parse_args(argv)
     cli.check_output_file(args.dst, 'DST')
+    import torch
+
+    import skge_mm.models.utils as model_utils
+    from skge_mm.utils.checkpoint_loading import read_checkpoint
     src = read_checkpoint(args.src)  # missing / truncated / unsafe / no dict
     try:
-        out = _CONVERTERS[args.to](src)
+        out = getattr(model_utils, _CONVERTERS[args.to])(src)
     except (KeyError, ValueError) as exc:
         raise cli.CLIError(args.src, cli.one_line(
             exc.args[0] if isinstance(exc, KeyError) and exc.args else exc)
@@ -58,7 +58,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     with cli.atomic_output(args.dst) as tmp:
         torch.save(out, tmp)
     before, after = _state_dict(src), _state_dict(out)
-    roots = find_swin_roots(before)
+    roots = model_utils.find_swin_roots(before)
     print(f'{args.src} -> {args.dst} ({args.to})')
     for prefix, fmt in sorted(roots.items()):
         print(f'  Swin root {prefix or "<top level>"!s}: {fmt} -> '

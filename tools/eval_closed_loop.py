@@ -29,11 +29,8 @@ import sys
 from typing import List, Optional
 
 from skge_mm.agents.control_fusion import FUSION_MODES
-from skge_mm.agents.inference_backends import INFERENCE_BACKENDS
-from skge_mm.evaluation.closed_loop import (AGENT_NAMES, RouteFileError,
-                                            RunSettings, evaluate, load_routes,
-                                            summarise, summary_table,
-                                            write_json_atomic)
+from skge_mm.apis.backend_names import INFERENCE_BACKENDS
+from skge_mm.evaluation.closed_loop.agents import AGENT_NAMES
 from skge_mm.utils import cli
 
 
@@ -83,6 +80,10 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
 @cli.tool_main(return_code=True)
 def main(argv: Optional[List[str]] = None) -> int:
     args = parse_args(argv)
+    from skge_mm.evaluation.closed_loop import (RouteFileError, RunSettings,
+                                                evaluate, load_routes,
+                                                summarise, summary_table,
+                                                write_json_atomic)
     agent = args.agent or ('model' if args.config else 'expert')
     if agent == 'model' and not args.config:
         print('eval_closed_loop.py: error: --agent model needs CONFIG '

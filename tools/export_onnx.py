@@ -28,9 +28,8 @@ on stderr, and no ONNX file written.
 import sys
 from typing import List, Optional
 
-from skge_mm.deploy import (DEFAULT_FRAMES, DEFAULT_OPSET, EXPORTERS,
-                            PARITY_SPLITS, ExportFailedError, export_driver,
-                            format_parity)
+from skge_mm.apis.export_settings import (DEFAULT_FRAMES, DEFAULT_OPSET,
+                                          EXPORTERS, PARITY_SPLITS)
 from skge_mm.utils import cli
 
 
@@ -70,6 +69,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Export and check; returns the exit code (see the module docstring)."""
     args = parse_args(argv)
     cli.check_output_file(args.out, '--out')
+    from skge_mm.apis.export_driver import export_driver
+    from skge_mm.apis.onnx_export import ExportFailedError
+    from skge_mm.apis.onnx_parity import format_parity
     try:
         report = export_driver(args.config, args.checkpoint, args.out,
                                opset=args.opset, atol=args.atol,

@@ -18,17 +18,7 @@ import argparse
 import os.path as osp
 from typing import List, Optional
 
-import torch
-from mmengine.dataset import pseudo_collate
-from mmengine.logging import print_log
-from mmengine.registry import init_default_scope
-from mmseg.registry import DATASETS, MODELS
-from tqdm import tqdm
-
 from skge_mm.utils import cli
-from skge_mm.utils.checkpoint_loading import (load_checkpoint_strict,
-                                              read_checkpoint)
-from skge_mm.visualization import panel_file_name, prediction_panel, save_png
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
@@ -44,7 +34,7 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     parser.add_argument('--step', type=cli.positive_int, default=1,
                         help='draw every K-th sample (default 1)')
     parser.add_argument(
-        '--device', default='cuda' if torch.cuda.is_available() else 'cpu',
+        '--device', default=None,
         help='device of the model (default: cuda when available)')
     parser.add_argument('--cfg-options', nargs='+',
                         action=cli.CfgOptionsAction,
@@ -55,8 +45,17 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
 @cli.tool_main
 def main(argv: Optional[List[str]] = None) -> List[str]:
     args = parse_args(argv)
+    import torch
+    from mmengine.dataset import pseudo_collate
+    from mmengine.logging import print_log
+    from mmseg.registry import DATASETS
+    from tqdm import tqdm
+
+    from skge_mm.apis.driver_builder import build_driver
+    from skge_mm.utils.checkpoint_loading import read_checkpoint
+    from skge_mm.visualization import (panel_file_name, prediction_panel,
+                                       save_png)
     cfg = cli.load_config(args.config, args.cfg_options)
-    init_default_scope(cfg.get('default_scope', 'mmseg'))
     loader = cfg.get(f'{args.split}_dataloader')
     if not loader or 'dataset' not in loader:
         raise cli.CLIError(args.config,
@@ -68,10 +67,8 @@ def main(argv: Optional[List[str]] = None) -> List[str]:
         'work_dirs', osp.splitext(osp.basename(args.config))[0],
         f'vis_{args.split}')
     cli.check_output_dir(out_dir, '--out')
-    with cli.building(args.config):
-        model = MODELS.build(cfg.model)
-    load_checkpoint_strict(model, args.checkpoint, owner=args.config)
-    model.to(args.device).eval()
+    model = build_driver(args.config, args.checkpoint, args.device,
+                         cfg_options=args.cfg_options)
     with cli.building(args.config):
         dataset = DATASETS.build(loader['dataset'])
 

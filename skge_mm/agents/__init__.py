@@ -19,21 +19,15 @@ __getattr__, __all__ = lazy_exports(__name__, {
     '.fail_safe': [
         'UnsafeInputError', 'camera_sizes', 'check_frame', 'check_prediction',
         'check_readings'],
-    '.inference_backends': [
-        'INFERENCE_BACKENDS', 'PARITY_ATOL', 'BackendParity',
-        'BackendParityError', 'InferenceBackend', 'InferenceBackendError',
-        'batch_of', 'build_inference_backend', 'startup_sample'],
     '.leaderboard_base': [
         'LEADERBOARD_AVAILABLE', 'AutonomousAgent', 'Track'],
-    '.model_loading': [
-        'build_driving_model'],
     '.pid': [
         'SPEED_GAINS', 'TURN_GAINS', 'PIDController', 'PIDOutput',
         'WaypointPID'],
     '.sensor_input': [
         'CarlaSensorDecoder', 'ModelInputBuilder', 'SensorFrame',
         'SensorInputError', 'bgra_depth_to_metres', 'bgra_to_rgb',
-        'local_target', 'x13_sensor_rig'],
+        'local_target', 'startup_sample', 'x13_sensor_rig'],
     '.skge_agent': [
         'SKGEAgent', 'get_entry_point'],
     '.vehicle_control': [

@@ -35,11 +35,11 @@ from mmengine.logging import print_log
 
 from skge_mm.agents.agent_settings import AgentSettings
 from skge_mm.agents.leaderboard_base import Track
-from skge_mm.agents.model_loading import build_driving_model
 from skge_mm.agents.remote import remote_protocol as wire
 from skge_mm.agents.sensor_input import x13_sensor_rig
 from skge_mm.agents.skge_agent import SKGEAgent
 from skge_mm.agents.vehicle_control import PlainVehicleControl
+from skge_mm.apis.driver_builder import build_driver
 from skge_mm.datasets.route_planner import RoadOption
 
 WARNING, ERROR = 30, 40
@@ -86,13 +86,13 @@ class SKGEAgentFactory:
 
     Args:
         settings: the agent's settings (config, checkpoint, device, ...).
-        model: an already built model (None: ``build_driving_model``).
+        model: an already built model (None: ``build_driver``).
     """
 
     def __init__(self, settings: AgentSettings,
                  model: Optional[Any] = None) -> None:
         self.settings = settings
-        self.model = model if model is not None else build_driving_model(
+        self.model = model if model is not None else build_driver(
             settings.config, settings.checkpoint, settings.device)
         param = next(iter(self.model.parameters()), None)
         #: what the server tells the thin agent in its hello reply

@@ -7,8 +7,8 @@ from typing import Optional, Tuple
 
 from mmengine.config import Config
 
+from skge_mm.apis.backend_names import INFERENCE_BACKENDS
 from .control_fusion import FUSION_MODES, X13_LWS
-from .inference_backends import INFERENCE_BACKENDS
 
 #: environment variable x13's agent reads the fusion mode from
 CONTROL_OPTION_ENV = 'CONTROL_OPTION'

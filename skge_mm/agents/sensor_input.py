@@ -211,3 +211,40 @@ class ModelInputBuilder:
         if step is not None:
             results['frame'] = step
         return self.pack(self.crop(results))
+
+
+#: seed of the built-in world whose first frame the parity check uses
+STARTUP_WORLD_SEED = 0
+
+
+def startup_sample(crop_size: int = 256,
+                   seed: int = STARTUP_WORLD_SEED) -> Dict:
+    """The parity check's input: one frame of the built-in world, packed.
+
+    The world (``skge_mm.datasets.synthetic.SyntheticWorld``, no LiDAR) is
+    rendered at its first tick with x13's camera (400×300, FOV 100); the
+    RGB and planar depth (m), the ego's GNSS position and compass, its speed
+    (0 m/s: routes start standing) and the expert's next route node go
+    through the agent's own :class:`ModelInputBuilder`. A
+    road scene rather than uniform noise: a trained network's features
+    explode on noise, and float32 rounding differences with them
+    (docs/deployment.md#parity).
+
+    Args:
+        crop_size: the agent's centre crop, pixels.
+        seed: the world's seed.
+
+    Returns:
+        ``dict(inputs=dict(rgb=uint8 [3, S, S], depth=float32 [1, S, S]),
+        data_samples=DrivingDataSample)`` with ``target_point`` float32
+        [2] (m, ego frame: +x right, -y forward), ``speed`` and
+        ``command``.
+    """
+    from skge_mm.datasets.synthetic import SyntheticWorld
+    world = SyntheticWorld(seed=seed, lidar=False)
+    obs = world.observe()
+    _, record = world.expert_control(obs)
+    frame = SensorFrame(rgb=obs.rgb, depth=obs.depth, position=obs.position,
+                        compass=obs.compass, speed=float(obs.speed))
+    target = [record['x_command'], record['y_command']]
+    return ModelInputBuilder(crop_size)(frame, target, record['command'], 0)

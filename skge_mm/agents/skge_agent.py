@@ -20,15 +20,15 @@ from skge_mm.agents.drive_recorder import DriveRecorder
 from skge_mm.agents.fail_safe import (UnsafeInputError, camera_sizes,
                                       check_frame, check_prediction,
                                       check_readings)
-from skge_mm.agents.inference_backends import (InferenceBackend, batch_of,
-                                               build_inference_backend,
-                                               startup_sample)
 from skge_mm.agents.leaderboard_base import AutonomousAgent, Track
-from skge_mm.agents.model_loading import build_driving_model, depth_rounding_of
 from skge_mm.agents.pid import WaypointPID
 from skge_mm.agents.sensor_input import (CarlaSensorDecoder, ModelInputBuilder,
-                                         SensorInputError, x13_sensor_rig)
+                                         SensorInputError, startup_sample,
+                                         x13_sensor_rig)
 from skge_mm.agents.vehicle_control import make_vehicle_control
+from skge_mm.apis.driver_builder import build_driver, depth_rounding_of
+from skge_mm.apis.inference_backends import (InferenceBackend, batch_of,
+                                             build_inference_backend)
 from skge_mm.datasets.carla_io import CarlaDataError
 from skge_mm.datasets.route_planner import RoutePlanner, road_option_value
 from skge_mm.structures import DrivingDataSample
@@ -92,7 +92,7 @@ class SKGEAgent(AutonomousAgent):
                 start-up parity check (one line naming the setting).
         """
         self.settings = settings
-        self.model = model if model is not None else build_driving_model(
+        self.model = model if model is not None else build_driver(
             settings.config, settings.checkpoint, settings.device)
         self.inference: InferenceBackend = build_inference_backend(
             settings.backend, self.model,

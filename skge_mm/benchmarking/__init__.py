@@ -18,29 +18,12 @@ Importing this package imports nothing heavy: the names below load their
 module (torch, mmengine) on first use, so a tool's ``--help`` stays fast.
 Not imported by ``import skge_mm``.
 """
-from importlib import import_module
+from skge_mm.utils.lazy_exports import lazy_exports
 
-#: public name → the submodule that defines it (loaded on first use)
-_LAZY = dict(
-    build_driver='driver_build', load_model_config='driver_build',
-    set_swin_window='driver_build',
-    add_ratios='isolated_run', run_benchmarks='isolated_run',
-    run_isolated='isolated_run',
-    PeakMemory='memory_meter',
-    benchmark_table='report', route_logs_to_stderr='report',
-    DTYPES='settings', VARIANTS='settings', BenchmarkSettings='settings',
-    variants_for='settings',
-    DRIVER_STAGES='timing', StageTimer='timing',
-    benchmark_driver='timing', prepare_variant='timing')
-
-__all__ = sorted(_LAZY)
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        return getattr(import_module(f'.{_LAZY[name]}', __name__), name)
-    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __all__ = lazy_exports(__name__, {
+    '.isolated_run': ['add_ratios', 'run_benchmarks', 'run_isolated'],
+    '.memory_meter': ['PeakMemory'],
+    '.report': ['benchmark_table', 'route_logs_to_stderr'],
+    '.settings': ['DTYPES', 'BenchmarkSettings', 'variants_for'],
+    '.timing': ['StageTimer', 'benchmark_driver'],
+})

@@ -32,10 +32,11 @@ import numpy as np
 import torch
 from prettytable import PrettyTable
 
-from skge_mm.agents import (PARITY_ATOL, AgentSettings, SKGEAgent, batch_of,
-                            build_driving_model, startup_sample,
+from skge_mm.agents import (AgentSettings, SKGEAgent, startup_sample,
                             x13_sensor_rig)
 from skge_mm.agents.agent_server import ServedSKGEAgent
+from skge_mm.apis.driver_builder import build_driver
+from skge_mm.apis.inference_backends import PARITY_ATOL, batch_of
 from .timing import device_name, summary_ms
 
 
@@ -94,7 +95,7 @@ def _timed(fn: Callable, times: List[float]) -> Callable:
 
 def _export(model: torch.nn.Module, crop_size: int, folder: str) -> str:
     """The model's tensor mode as an ONNX file in ``folder``."""
-    from skge_mm.deploy import DriverTensorModule, export_onnx
+    from skge_mm.apis import DriverTensorModule, export_onnx
     inputs = batch_of(model, startup_sample(crop_size))['inputs']
     inputs = {k: v.cpu() for k, v in inputs.items()}
     return export_onnx(DriverTensorModule(model.cpu()).eval(), inputs,
@@ -110,10 +111,8 @@ def start_backend(settings: AgentSettings, backend: str,
     ``settings.checkpoint`` is None. ``onnx`` without ``onnx_path``
     exports the fresh model to ``folder`` first (not timed).
     """
-    if settings.checkpoint is None:
-        torch.manual_seed(seed)
-    model = build_driving_model(settings.config, settings.checkpoint,
-                                settings.device)
+    model = build_driver(settings.config, settings.checkpoint,
+                         settings.device, seed=seed)
     if backend != 'onnx':
         onnx_path = None
     elif onnx_path is None:

@@ -6,7 +6,7 @@ from typing import Dict, List, Mapping, Optional
 from mmengine.logging import MMLogger
 from prettytable import PrettyTable
 
-from .timing import DRIVER_STAGES
+from skge_mm.apis.model_variants import DRIVER_STAGES
 
 _STAGE_HEADERS = {'encoder_a': 'enc A', 'seg_decoder': 'seg dec',
                   'sdc': 'SDC', 'encoder_b': 'enc B', 'heads': 'heads'}

@@ -7,8 +7,6 @@ import torch
 #: autocast dtype per ``--dtype`` (None: plain float32)
 DTYPES: Dict[str, Optional[torch.dtype]] = {
     'fp32': None, 'fp16': torch.float16, 'bf16': torch.bfloat16}
-#: the measured variants; :func:`variants_for` picks them from the switches
-VARIANTS = ('eager', 'compile', 'channels-last', 'compile+channels-last')
 
 
 @dataclass

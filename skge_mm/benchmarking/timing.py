@@ -14,19 +14,11 @@ import numpy as np
 import torch
 from torch import nn
 
+from skge_mm.apis.driver_builder import build_driver
+from skge_mm.apis.model_variants import DRIVER_STAGES, prepare_variant
 from skge_mm.testing.driving_inputs import synthetic_driving_inputs
-from .driver_build import build_driver
 from .memory_meter import PeakMemory
-from .settings import DTYPES, VARIANTS, BenchmarkSettings
-
-#: report name → ``SKGEDriver`` attribute, in forward order
-DRIVER_STAGES: Dict[str, str] = {
-    'encoder_a': 'rgb_encoder',
-    'seg_decoder': 'seg_decoder',
-    'sdc': 'sdc',
-    'encoder_b': 'bev_encoder',
-    'heads': 'head',
-}
+from .settings import DTYPES, BenchmarkSettings
 
 
 def device_sync(device: str) -> Callable[[], None]:
@@ -109,25 +101,6 @@ def device_name(device: str) -> str:
     return f'{cpu} CPU, {torch.get_num_threads()} threads'
 
 
-def prepare_variant(model: nn.Module, inputs: Dict[str, torch.Tensor],
-                    variant: str) -> None:
-    """Apply a variant in place: channels-last memory format for the model
-    and its image-like inputs, and / or ``torch.compile`` of each stage
-    module (so :class:`StageTimer` hooks stay outside the compiled code)."""
-    if variant not in VARIANTS:
-        raise ValueError(f'variant must be one of {VARIANTS}, got '
-                         f'{variant!r}')
-    if 'channels-last' in variant:
-        model.to(memory_format=torch.channels_last)
-        for key, value in inputs.items():
-            if value.dim() == 4:
-                inputs[key] = value.contiguous(
-                    memory_format=torch.channels_last)
-    if 'compile' in variant:
-        for attr in DRIVER_STAGES.values():
-            setattr(model, attr, torch.compile(getattr(model, attr)))
-
-
 def _sdc_input_fp32(module: nn.Module, args: tuple) -> tuple:
     # SDCBEV's CPU argmax (channel_argmax) fails on bf16 / fp16 scores
     # (lerp_ with a float32 end); the float32 cast keeps the argmax exact
@@ -180,7 +153,7 @@ def benchmark_driver(config: str,
         torch.set_num_threads(settings.threads)
     device = settings.device
     meter = PeakMemory(device).start()
-    model = build_driver(config).to(device)
+    model = build_driver(config, device=device, quiet=True)
     inputs = synthetic_driving_inputs(model, settings.batch_size,
                                       settings.size, settings.seed)
     prepare_variant(model, inputs, variant)

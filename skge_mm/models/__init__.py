@@ -1,4 +1,7 @@
-"""skge_mm.models."""
-from . import view_transforms  # noqa: F401
-from . import (backbones, data_preprocessors, heads, losses,  # noqa: F401
-               necks, segmentors, utils)
+"""skge_mm.models: backbones, necks, heads, losses, the SDC view transform,
+the data preprocessor and the ``SKGEDriver`` segmentor.
+
+Importing the package imports none of them (so that a tool's ``--help``
+stays fast); :mod:`skge_mm.registration` imports the subpackages, which
+register their classes.
+"""

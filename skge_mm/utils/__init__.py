@@ -9,10 +9,6 @@ _LAZY = dict(
     install_mmcv_ext_standin='mmcv_ext_fallback',
     is_standin_installed='mmcv_ext_fallback',
     check_mmcv_version='env_check',
-    DiscreteDiff='tensor_compare', TensorDiff='tensor_compare',
-    diff_table='tensor_compare', discrete_diff='tensor_compare',
-    judged_failures='tensor_compare', seg_argmax_flips='tensor_compare',
-    tensor_diff='tensor_compare',
     CheckpointLoadError='checkpoint_loading',
     load_checkpoint_strict='checkpoint_loading')
 

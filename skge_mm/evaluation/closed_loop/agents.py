@@ -136,14 +136,14 @@ def build_model_agent(config: str, checkpoint: Optional[str],
     weights) run by ``backend`` (``onnx_path`` for ``'onnx'``); the model is
     built once per process and shared by routes."""
     from ...agents.agent_settings import AgentSettings
-    from ...agents.model_loading import build_driving_model
     from ...agents.skge_agent import SKGEAgent
+    from ...apis.driver_builder import build_driver
     settings = AgentSettings(config=config, checkpoint=checkpoint,
                              device=device, control_option=control_option,
                              backend=backend, onnx_path=onnx_path)
     key = (config, checkpoint, device)
     if key not in _MODELS:
-        _MODELS[key] = build_driving_model(config, checkpoint, device)
+        _MODELS[key] = build_driver(config, checkpoint, device)
 
     class _Configured(SKGEAgent):
 

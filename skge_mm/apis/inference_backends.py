@@ -22,7 +22,7 @@ data_samples=[...])``.
 
 A non-eager backend is checked against eager PyTorch before it is used (the
 **start-up parity check**): both run on one deterministic frame of the
-built-in world (:func:`startup_sample`, put through the agent's own input
+built-in world (the agent's ``startup_sample``, put through its own input
 builder and the model's data preprocessor), and every continuous output
 must agree within :data:`PARITY_ATOL`; otherwise
 :class:`BackendParityError` refuses the backend in one line with the
@@ -41,19 +41,10 @@ from torch import Tensor, nn
 from skge_mm.models.segmentors import AFTER_SDC, TENSOR_OUTPUTS
 from skge_mm.structures import DrivingDataSample
 from skge_mm.utils.cli import CLIError, one_line
-from skge_mm.utils.tensor_compare import (ParityReport, diff_table,
-                                          discrete_diff, seg_argmax_flips,
-                                          tensor_diff)
+from .backend_names import INFERENCE_BACKENDS, PARITY_ATOL  # noqa: F401
+from .parity import (ParityReport, diff_table, discrete_diff, seg_argmax_flips,
+                     tensor_diff)
 
-#: the backends :func:`build_inference_backend` knows
-INFERENCE_BACKENDS = ('eager', 'compile', 'onnx')
-#: start-up parity tolerance: the largest absolute difference from eager
-#: PyTorch allowed in any continuous output, in the output's own unit
-#: (metres for the waypoints; probabilities and raw control outputs
-#: otherwise); docs/carla.md#inference-backends
-PARITY_ATOL = 1e-3
-#: seed of the built-in world whose first frame the parity check uses
-STARTUP_WORLD_SEED = 0
 #: suffix of the rows judged against eager run on the backend's SDC grid
 ON_BACKEND_SDC = ' on backend sdc'
 #: C++ compilers torch.compile's CPU code generator can use
@@ -91,7 +82,7 @@ def _setting(name: str) -> str:
 @dataclass
 class BackendParity(ParityReport):
     """A backend's outputs against eager PyTorch on the start-up frame: a
-    :class:`~skge_mm.utils.tensor_compare.ParityReport` whose rows after a
+    :class:`~skge_mm.apis.parity.ParityReport` whose rows after a
     differing SDC are ``'<name> on backend sdc'`` (eager run on the
     backend's grid, so an argmax near-tie neither hides nor fakes an error
     behind the SDC), ``inputs`` e.g. ``'built-in world frame (seed 0)'``.
@@ -120,40 +111,6 @@ class BackendParity(ParityReport):
     def table(self) -> str:
         """The comparison as a text table (:func:`diff_table`)."""
         return diff_table(self.continuous, self.discrete)
-
-
-def startup_sample(crop_size: int = 256,
-                   seed: int = STARTUP_WORLD_SEED) -> Dict:
-    """The parity check's input: one frame of the built-in world, packed.
-
-    The world (``skge_mm.datasets.synthetic.SyntheticWorld``, no LiDAR) is
-    rendered at its first tick with x13's camera (400×300, FOV 100); the
-    RGB and planar depth (m), the ego's GNSS position and compass, its speed
-    (0 m/s: routes start standing) and the expert's next route node go
-    through the agent's own :class:`~.sensor_input.ModelInputBuilder`. A
-    road scene rather than uniform noise: a trained network's features
-    explode on noise, and float32 rounding differences with them
-    (docs/deployment.md#parity).
-
-    Args:
-        crop_size: the agent's centre crop, pixels.
-        seed: the world's seed.
-
-    Returns:
-        ``dict(inputs=dict(rgb=uint8 [3, S, S], depth=float32 [1, S, S]),
-        data_samples=DrivingDataSample)`` with ``target_point`` float32
-        [2] (m, ego frame: +x right, -y forward), ``speed`` and
-        ``command``.
-    """
-    from skge_mm.datasets.synthetic import SyntheticWorld
-    from .sensor_input import ModelInputBuilder, SensorFrame
-    world = SyntheticWorld(seed=seed, lidar=False)
-    obs = world.observe()
-    _, record = world.expert_control(obs)
-    frame = SensorFrame(rgb=obs.rgb, depth=obs.depth, position=obs.position,
-                        compass=obs.compass, speed=float(obs.speed))
-    target = [record['x_command'], record['y_command']]
-    return ModelInputBuilder(crop_size)(frame, target, record['command'], 0)
 
 
 def batch_of(model: nn.Module, sample: Dict) -> Batch:
@@ -233,7 +190,7 @@ class CompiledBackend(InferenceBackend):
 
     The model is changed in place, exactly as ``tools/benchmark.py model
     --compile --channels-last`` measures it
-    (``skge_mm.benchmarking.prepare_variant``): its weights become
+    (:func:`~skge_mm.apis.model_variants.prepare_variant`): its weights become
     channels-last and its five stage attributes (``DRIVER_STAGES``: Encoder
     A, seg decoder, SDC, Encoder B, heads) compiled wrappers of
     themselves; image inputs are made channels-last per call. The first
@@ -243,7 +200,7 @@ class CompiledBackend(InferenceBackend):
     name = 'compile'
 
     def __init__(self, model: nn.Module) -> None:
-        from skge_mm.benchmarking.timing import prepare_variant
+        from .model_variants import prepare_variant
         super().__init__(model)
         prepare_variant(model, {}, 'compile+channels-last')
 
@@ -359,7 +316,7 @@ def _onnx_backend(model: nn.Module, onnx_path: Optional[str],
         raise InferenceBackendError(_setting('onnx_path'),
                                     f'file {onnx_path!r} does not exist')
     try:
-        from skge_mm.deploy import onnx_session
+        from .onnx_parity import onnx_session
     except ImportError as err:
         raise InferenceBackendError(
             _setting('backend'), f"'onnx' needs the {err.name or 'onnx'} "

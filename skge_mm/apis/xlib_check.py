@@ -10,13 +10,13 @@ from typing import Dict, List, Optional, Tuple
 import torch
 from torch import Tensor, nn
 
-from skge_mm.benchmarking.driver_build import build_driver
+from skge_mm.apis.driver_builder import build_driver
+from skge_mm.apis.parity import (DiscreteDiff, TensorDiff, diff_table,
+                                 discrete_diff, judged_failures,
+                                 seg_argmax_flips, tensor_diff)
 from skge_mm.models.utils import swin_mmseg_to_timm, swin_timm_to_mmseg
 from skge_mm.testing.driving_inputs import (SKY_DEPTH_M,
                                             synthetic_driving_inputs)
-from skge_mm.utils.tensor_compare import (DiscreteDiff, TensorDiff, diff_table,
-                                          discrete_diff, judged_failures,
-                                          seg_argmax_flips, tensor_diff)
 
 #: converter from the source impl's layout into the other one
 _CONVERTERS = {'timm': swin_timm_to_mmseg, 'mmseg': swin_mmseg_to_timm}
@@ -137,8 +137,10 @@ def paired_drivers(config_a: str, config_b: str,
             model (the message names both files).
     """
     torch.manual_seed(seed)
-    model_a = build_driver(config_a, window_size)
-    model_b = build_driver(config_b, window_size)
+    model_a = build_driver(config_a, device='cpu', window_size=window_size,
+                           quiet=True)
+    model_b = build_driver(config_b, device='cpu', window_size=window_size,
+                           quiet=True)
     swins_a = _swin_impls(model_a, config_a)
     swins_b = _swin_impls(model_b, config_b)
     impl_a = next(iter(swins_a.values())).impl

@@ -1,8 +1,8 @@
 """Compare two runs of one model, tensor by tensor, and print the result.
 
 Shared by the cross-library check (timm vs mmseg Swin,
-``skge_mm.verification.xlib``, docs/cross_library.md#numeric-agreement) and
-the ONNX parity check (ONNX Runtime vs PyTorch, ``skge_mm.deploy``,
+``skge_mm.apis.xlib_check.xlib``, docs/cross_library.md#numeric-agreement) and
+the ONNX parity check (ONNX Runtime vs PyTorch, ``skge_mm.apis``,
 docs/deployment.md#parity). Continuous tensors are judged by an allclose
 rule; discrete ones (binary grids, argmax labels) are counted cell by cell
 and reported. Inputs may be torch tensors or numpy arrays; differences are

@@ -13,12 +13,7 @@ from mmengine.logging import print_log
 from torch import Tensor
 
 from .driver_tensor_module import OUTPUT_NAMES, DriverTensorModule
-
-#: opset of the default export: the lowest the dynamo exporter writes
-#: (it converts lower requests itself, not always successfully); ONNX
-#: Runtime 1.32 runs 7..23
-DEFAULT_OPSET = 18
-EXPORTERS = ('auto', 'dynamo', 'torchscript')
+from .export_settings import DEFAULT_OPSET, EXPORTERS  # noqa: F401
 
 
 class ExportFailedError(RuntimeError):

@@ -1,7 +1,7 @@
 """ONNX Runtime vs PyTorch on the same inputs: per-output differences.
 
 The export is judged on driving frames of the config's own split
-(:mod:`skge_mm.deploy.driving_frames`); uniform-noise inputs are run too
+(:mod:`skge_mm.apis.driving_frames`); uniform-noise inputs are run too
 and reported as a robustness figure only (docs/deployment.md#parity).
 """
 from dataclasses import dataclass, field
@@ -12,10 +12,9 @@ import onnxruntime as ort
 import torch
 from torch import Tensor
 
+from skge_mm.apis.parity import (ParityReport, diff_table, discrete_diff,
+                                 seg_argmax_flips, tensor_diff)
 from skge_mm.models.segmentors import AFTER_SDC
-from skge_mm.utils.tensor_compare import (ParityReport, diff_table,
-                                          discrete_diff, seg_argmax_flips,
-                                          tensor_diff)
 from .driver_tensor_module import (BINARY_OUTPUTS, OUTPUT_NAMES,
                                    DriverTensorModule)
 

@@ -1,15 +1,12 @@
 """Config + checkpoint → ONNX file → parity report (tools/export_onnx.py)."""
 from typing import Optional
 
-import torch
 from mmengine.logging import print_log
-from mmengine.registry import init_default_scope
-from mmseg.registry import MODELS
 
 from skge_mm.testing.driving_inputs import synthetic_driving_inputs
 from skge_mm.utils import cli
-from skge_mm.utils.checkpoint_loading import (CheckpointLoadError,
-                                              load_checkpoint_strict)
+from skge_mm.utils.checkpoint_loading import CheckpointLoadError
+from .driver_builder import DriverConfigError, build_driver
 from .driver_tensor_module import DriverTensorModule
 from .driving_frames import DEFAULT_FRAMES, driving_frames
 from .errors import ExportInputError
@@ -44,28 +41,24 @@ def build_export_driver(config: str, checkpoint: Optional[str],
             the first few missing, unexpected and wrongly shaped keys).
     """
     cfg = cli.load_config(config, cfg_options)
-    if 'model' not in cfg:
-        raise ExportInputError(f'{config}: model', 'not in the config')
-    init_default_scope(cfg.get('default_scope', 'mmseg'))
-    if checkpoint is None:
-        torch.manual_seed(seed)
-        print_log(f'export_driver: random weights (seed {seed})', 'current')
-    with cli.building(config):
-        driver = MODELS.build(cfg.model)
-    if not hasattr(driver, 'forward_tensors'):
-        raise ExportInputError(
-            f'{config}: model', f'{type(driver).__name__} has no '
-            'forward_tensors (an SKGEDriver is exported)')
-    if checkpoint is not None:
-        try:
-            load_checkpoint_strict(driver, checkpoint, owner=config)
-        except (CheckpointLoadError, cli.CLIError):
+    try:
+        driver = build_driver(config, checkpoint, 'cpu',
+                              cfg_options=cfg_options,
+                              seed=seed if checkpoint is None else None,
+                              tensor_mode=True, quiet=True)
+    except DriverConfigError as err:
+        raise ExportInputError(err.where, err.what) from None
+    except (CheckpointLoadError, cli.CLIError):
+        raise
+    except Exception as err:  # a file torch's unpickler chokes on
+        if checkpoint is None:
             raise
-        except Exception as err:  # a file torch's unpickler chokes on
-            raise ExportInputError(
-                checkpoint, f'not a readable checkpoint ({type(err).__name__}'
-                f': {cli.one_line(err)[:200]})') from None
-    return cfg, driver.cpu().eval()
+        raise ExportInputError(
+            checkpoint, f'not a readable checkpoint ({type(err).__name__}'
+            f': {cli.one_line(err)[:200]})') from None
+    if checkpoint is None:
+        print_log(f'export_driver: random weights (seed {seed})', 'current')
+    return cfg, driver
 
 
 def export_driver(config: str,
@@ -82,7 +75,7 @@ def export_driver(config: str,
     """Export a config's driver (SDC included) to ONNX and check parity.
 
     Parity is judged on ``num_frames`` frames of the config's ``split``
-    (:func:`~skge_mm.deploy.driving_frames.driving_frames`); uniform-noise
+    (:func:`~skge_mm.apis.driving_frames.driving_frames`); uniform-noise
     inputs of the same shape (``skge_mm.testing.driving_inputs``, seeded)
     are run too and reported, not judged. The file is written under a
     temporary name beside ``out`` and renamed to ``out`` once the parity
@@ -99,7 +92,7 @@ def export_driver(config: str,
         atol: tolerance for the continuous outputs on the driving frames
             (the outputs' units).
         exporter: ``'auto'``, ``'dynamo'`` or ``'torchscript'`` (see
-            :func:`~skge_mm.deploy.onnx_export.export_onnx`).
+            :func:`~skge_mm.apis.onnx_export.export_onnx`).
         batch_size: static batch of the graph.
         seed: seed of the random weights and of the noise inputs.
         split: ``'val'`` or ``'test'``: the split the frames come from.
@@ -108,12 +101,12 @@ def export_driver(config: str,
             real data's ``val_dataloader.dataset.data_root``).
 
     Returns:
-        The :class:`~skge_mm.deploy.onnx_parity.ExportReport`.
+        The :class:`~skge_mm.apis.onnx_parity.ExportReport`.
 
     Raises:
         CLIError: a missing / wrong file or config field, one line naming
             it (:class:`ExportInputError`, see :func:`build_export_driver`
-            and :func:`~skge_mm.deploy.driving_frames.driving_frames`).
+            and :func:`~skge_mm.apis.driving_frames.driving_frames`).
         CheckpointLoadError: the checkpoint cannot be loaded or does not
             fit the model.
         ExportFailedError: torch's exporter rejected the model.

@@ -20,11 +20,7 @@ from torch import Tensor, nn
 
 from skge_mm.datasets.carla_io import CarlaDataError
 from .errors import ExportInputError
-
-#: the splits a parity check can draw its frames from
-PARITY_SPLITS = ('val', 'test')
-#: frames of the split judged by default
-DEFAULT_FRAMES = 4
+from .export_settings import DEFAULT_FRAMES, PARITY_SPLITS  # noqa: F401
 
 
 @dataclass
