@@ -160,9 +160,9 @@ def measure(python: str, port: int, size: Tuple[int, int], ticks: int,
 def serve_null(port_file: str) -> None:
     """The server process: a ``NullAgent`` server on a free port."""
     from skge_mm.agents.agent_server import AgentServer, null_agent_factory
-    from skge_mm.engine.plain_checkpoint import atomic_write_bytes
+    from skge_mm.utils.atomic_write import atomic_write
     server = AgentServer(null_agent_factory, quiet=True)
-    atomic_write_bytes(str(server.port).encode(), port_file)
+    atomic_write(port_file, str(server.port))
     server.serve_forever()
 
 

@@ -166,8 +166,8 @@ def main(argv: Optional[List[str]] = None) -> int:
               'anyone who can reach the port can drive', file=sys.stderr)
     server = build_server(args)
     if args.port_file:
-        from skge_mm.engine.plain_checkpoint import atomic_write_bytes
-        atomic_write_bytes(f'{server.port}\n'.encode(), args.port_file)
+        from skge_mm.utils.atomic_write import atomic_write
+        atomic_write(args.port_file, f'{server.port}\n')
     info = server.factory.info
     print(f'serve_agent: listening on {server.address} (protocol '
           f'{_protocol_version()}; {info["model"]} from {info["config"]}, '

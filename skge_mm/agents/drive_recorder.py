@@ -43,7 +43,7 @@ from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
 import numpy as np
 from mmengine.logging import print_log
 
-from skge_mm.engine.plain_checkpoint import atomic_write_bytes
+from skge_mm.utils.atomic_write import atomic_write
 
 WARNING = 30
 #: version of the layout above
@@ -207,8 +207,7 @@ class DriveRecorder:
             plan_gps=[[float(pos['lat']), float(pos['lon']),
                        int(getattr(cmd, 'value', cmd))]
                       for pos, cmd in plan])
-        atomic_write_bytes(_json_bytes(info), osp.join(self.folder,
-                                                       DRIVE_FILE))
+        atomic_write(osp.join(self.folder, DRIVE_FILE), _json_bytes(info))
 
     # -- ticks -----------------------------------------------------------
 
@@ -239,7 +238,7 @@ class DriveRecorder:
                             f'{int(getattr(agent, "step", self._seen)):05d}'
                             '.npz')
             arrays = self.tick_arrays(agent, input_data, control)
-            atomic_write_bytes(npz_bytes(arrays), path)
+            atomic_write(path, npz_bytes(arrays))
         except Exception as err:  # recording never stops the drive
             self.failures += 1
             if self.failures == 1:
@@ -303,8 +302,8 @@ class DriveRecorder:
         if results is not None:
             summary['results'] = results
         try:
-            atomic_write_bytes(_json_bytes(summary),
-                               osp.join(self.folder, SUMMARY_FILE))
+            atomic_write(osp.join(self.folder, SUMMARY_FILE),
+                         _json_bytes(summary))
         except OSError as err:
             print_log(f'DriveRecorder: {self.folder}: summary not written '
                       f'({err!r})', 'current', level=WARNING)

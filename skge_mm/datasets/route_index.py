@@ -16,13 +16,13 @@ import json
 import os
 import os.path as osp
 import re
-import tempfile
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from mmengine.logging import print_log
 from tqdm import tqdm
 
+from skge_mm.utils.atomic_write import atomic_write
 from .carla_io import (MEASUREMENT_KEYS, PNG_GREY, PNG_RGB, POSITION_KEYS,
                        CarlaDataError, check_png, npy_header,
                        read_measurements)
@@ -251,10 +251,7 @@ class RouteIndexer:
                     os.makedirs(folder, exist_ok=True)
                 if not is_writable_dir(folder):
                     continue
-                fd, tmp = tempfile.mkstemp(dir=folder, suffix='.tmp')
-                with os.fdopen(fd, 'w') as f:
-                    f.write(blob)
-                os.replace(tmp, path)  # atomic: concurrent builders are safe
+                atomic_write(path, blob)  # concurrent builders are safe
                 return path
             except OSError:
                 continue

@@ -10,8 +10,7 @@ from .driving_frames import (DEFAULT_FRAMES, PARITY_SPLITS, DrivingFrames,
 from .errors import ExportInputError
 from .export_driver import NO_CHECKPOINT, build_export_driver, export_driver
 from .onnx_export import (DEFAULT_OPSET, EXPORTERS, ExportFailedError,
-                          export_onnx, partial_path, resolve_exporter,
-                          written_opset)
+                          export_onnx, resolve_exporter, written_opset)
 from .onnx_parity import (AFTER_SDC, ON_ONNX_SDC, SEG_ARGMAX, ExportReport,
                           ParityReport, check_parity, format_parity,
                           heads_on_sdc, onnx_session, run_onnxruntime)
@@ -21,7 +20,7 @@ __all__ = [
     'DEFAULT_FRAMES', 'PARITY_SPLITS', 'DrivingFrames', 'driving_frames',
     'frame_indices', 'ExportInputError', 'NO_CHECKPOINT',
     'build_export_driver', 'export_driver', 'DEFAULT_OPSET', 'EXPORTERS',
-    'ExportFailedError', 'export_onnx', 'partial_path', 'resolve_exporter',
+    'ExportFailedError', 'export_onnx', 'resolve_exporter',
     'written_opset', 'AFTER_SDC', 'ON_ONNX_SDC', 'SEG_ARGMAX', 'ExportReport',
     'ParityReport', 'check_parity', 'format_parity', 'heads_on_sdc',
     'onnx_session', 'run_onnxruntime'

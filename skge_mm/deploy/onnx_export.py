@@ -1,8 +1,6 @@
 """Write a driver's tensor mode to an ONNX file (TorchScript or dynamo)."""
 import importlib.util
-import os
 import os.path as osp
-import uuid
 import warnings
 from logging import WARNING
 from typing import Callable, Dict, Optional
@@ -12,6 +10,7 @@ import torch
 from mmengine.logging import print_log
 from torch import Tensor
 
+from skge_mm.utils.atomic_write import atomic_output
 from .driver_tensor_module import OUTPUT_NAMES, DriverTensorModule
 
 #: opset of the default export: the lowest the dynamo exporter writes
@@ -39,14 +38,6 @@ def resolve_exporter(exporter: str) -> str:
             "export_onnx: exporter='dynamo' needs the onnxscript package "
             "(pip install onnxscript); exporter='torchscript' does not")
     return exporter
-
-
-def partial_path(path: str) -> str:
-    """A unique hidden name beside ``path`` to write it under until done:
-    ``<folder>/.<name>.<pid>-<random>.partial.onnx``."""
-    folder, name = osp.split(osp.abspath(path))
-    return osp.join(folder, f'.{name}.{os.getpid()}-{uuid.uuid4().hex[:8]}'
-                    '.partial.onnx')
 
 
 def export_onnx(module: DriverTensorModule,
@@ -89,7 +80,6 @@ def export_onnx(module: DriverTensorModule,
         raise KeyError(f'export_onnx: inputs lack {sorted(missing)}; the '
                        f'module takes {names}')
     args = tuple(inputs[name] for name in names)
-    os.makedirs(osp.dirname(osp.abspath(path)), exist_ok=True)
     module = module.eval()
     options = dict(input_names=list(names), output_names=list(OUTPUT_NAMES),
                    opset_version=opset)
@@ -99,17 +89,12 @@ def export_onnx(module: DriverTensorModule,
         options.update(dynamo=False, do_constant_folding=True)
     # written next to ``path`` and renamed at the end, so a failed export
     # leaves no partial file (and an older file at ``path`` untouched)
-    partial = partial_path(path)
-    try:
+    with atomic_output(path) as partial:
         _export(module, args, partial, exporter, options)
         onnx.checker.check_model(partial)
         written = written_opset(partial)
         if verify is not None:
             verify(partial)
-        os.replace(partial, path)
-    finally:
-        if osp.exists(partial):
-            os.remove(partial)
     if written != opset:
         print_log(f'export_onnx: asked for opset {opset}, the {exporter} '
                   f'exporter wrote {written}', 'current', level=WARNING)

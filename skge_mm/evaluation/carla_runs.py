@@ -198,8 +198,8 @@ def _xml_bytes(root: ET.Element) -> bytes:
 
 
 def _write(path: str, data: bytes) -> str:
-    from skge_mm.engine.plain_checkpoint import atomic_write_bytes
-    atomic_write_bytes(data, path)
+    from skge_mm.utils.atomic_write import atomic_write
+    atomic_write(path, data)
     return path
 
 

@@ -28,7 +28,7 @@ from ...datasets.synthetic.lanes import LaneGraph, RouteError
 from ...datasets.synthetic.road_map import RoadMap
 from ...datasets.synthetic.scenarios import (SCENARIO_TYPES, ScenarioError,
                                              ScenarioSpec)
-from ...engine.plain_checkpoint import atomic_write_text
+from ...utils.atomic_write import atomic_write
 
 
 class RouteFileError(ValueError):
@@ -208,4 +208,4 @@ def write_routes(path: str, specs: Sequence[RouteSpec],
             attrs.update({k: f'{v:g}' for k, v in sc.params.items()})
             ET.SubElement(elem, 'scenario', attrs)
     ET.indent(root)
-    atomic_write_text(ET.tostring(root, encoding='unicode') + '\n', path)
+    atomic_write(path, ET.tostring(root, encoding='unicode') + '\n')

@@ -14,7 +14,7 @@ import json
 import os.path as osp
 from typing import Dict, List, Optional, Sequence
 
-from skge_mm.engine.plain_checkpoint import atomic_write_bytes
+from skge_mm.utils.atomic_write import atomic_write
 from . import criteria as C
 
 PENALTY_COLLISION_PEDESTRIAN = 0.50
@@ -172,9 +172,8 @@ def default_results() -> Dict:
 
 def write_json_atomic(path: str, data: Dict) -> None:
     """Write JSON (indent 4, sorted keys) via tmp file + fsync + rename
-    (the checkpoints' ``atomic_write_bytes``)."""
-    atomic_write_bytes(
-        json.dumps(data, indent=4, sort_keys=True).encode(), path)
+    (``skge_mm.utils.atomic_write``)."""
+    atomic_write(path, json.dumps(data, indent=4, sort_keys=True))
 
 
 class ResultsFile:
