@@ -15,7 +15,8 @@ check_mmcv_version()
 
 from . import (agents, datasets, engine, evaluation,  # noqa: E402,F401,E501
                models, structures, testing, visualization)
-from .engine.plain_checkpoint import register_numpy_safe_globals  # noqa: E402
+from .engine.safe_checkpoint_load import \
+    register_numpy_safe_globals  # noqa: E402
 
 register_numpy_safe_globals()
 

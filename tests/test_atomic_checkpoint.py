@@ -5,8 +5,10 @@ import errno
 import importlib.util
 import io
 import logging
+import multiprocessing
 import os
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -17,12 +19,15 @@ from mmengine.config import Config
 from mmengine.runner import Runner
 from mmengine.visualization import Visualizer
 
-from skge_mm.engine import plain_checkpoint
-from skge_mm.engine.plain_checkpoint import (LOCK_FILE, ResumeError,
-                                             WorkDirLock, atomic_write_bytes,
+import skge_mm.utils.atomic_write as writer
+from skge_mm.engine.resume_discovery import (ResumeError,
                                              find_resume_checkpoint,
-                                             read_last_checkpoint,
-                                             safe_torch_load)
+                                             read_last_checkpoint)
+from skge_mm.engine.safe_checkpoint_load import safe_torch_load
+from skge_mm.engine.work_dir_lock import (INFO_FILE, LOCK_FILE, WorkDirLock,
+                                          WorkDirLockedError,
+                                          takes_work_dir_lock)
+from skge_mm.utils.atomic_write import atomic_write
 
 REPO = Path(__file__).resolve().parents[1]
 TOY = str(REPO / 'configs/demo/toy_waypoints.py')
@@ -89,7 +94,7 @@ def test_failed_save_keeps_the_old_checkpoint_and_resume_works(
         f = real_open(path, mode, *args, **kwargs)
         return _HalfWriter(f) if 'epoch_3' in str(path) else f
 
-    monkeypatch.setattr(plain_checkpoint, 'open', failing_open,
+    monkeypatch.setattr(writer, 'open', failing_open,
                         raising=False)
     second = Runner.from_cfg(_cfg(work, 3, 'second', resume=True))
     with pytest.raises(OSError, match='No space left'):
@@ -119,15 +124,15 @@ def test_a_partial_file_of_a_killed_save_is_removed(tmp_path):
 def test_atomic_write_keeps_the_old_content(tmp_path, monkeypatch):
     target = tmp_path / 'epoch_3.pth'
     target.write_bytes(b'old')
-    monkeypatch.setattr(plain_checkpoint, 'open',
+    monkeypatch.setattr(writer, 'open',
                         lambda p, m='r': _HalfWriter(open(p, m)),
                         raising=False)
     with pytest.raises(OSError):
-        atomic_write_bytes(b'new checkpoint bytes', str(target))
+        atomic_write(str(target), b'new checkpoint bytes')
     monkeypatch.undo()
     assert target.read_bytes() == b'old'
     assert os.listdir(tmp_path) == ['epoch_3.pth']
-    atomic_write_bytes(b'new', str(target))
+    atomic_write(str(target), b'new')
     assert target.read_bytes() == b'new'
 
 
@@ -206,27 +211,107 @@ def _train(work, *extra):
     return result, err.getvalue().splitlines()
 
 
+def _lock_is_free(work) -> bool:
+    try:
+        WorkDirLock(str(work)).acquire().release()
+    except WorkDirLockedError:
+        return False
+    return True
+
+
 def test_lock_refuses_a_second_training(tmp_path):
     work = tmp_path / 'work'
     with WorkDirLock(str(work)):  # a live training (this process)
         code, err = _train(work)
+        assert not _lock_is_free(work)
     assert code == 2
+    assert len(err) == 1
     assert err[0].startswith(f'error: {work}: another training (pid '
                              f'{os.getpid()}')
     assert 'choose another --work-dir' in err[0]
-    assert not (work / LOCK_FILE).exists()
-    assert os.listdir(work) == []  # the refused run wrote nothing
+    assert _lock_is_free(work)
+    # the refused run wrote nothing; the holder's info went with it
+    assert os.listdir(work) == [LOCK_FILE]
 
 
-def test_stale_lock_is_taken_over_and_released(tmp_path):
+_HOLD = ('import sys, time\n'
+         'from skge_mm.engine.work_dir_lock import WorkDirLock\n'
+         'lock = WorkDirLock(sys.argv[1]).acquire()\n'
+         'print("locked", flush=True)\n'
+         'time.sleep(120)\n')
+
+
+def test_a_killed_holder_does_not_block_the_next(tmp_path):
     work = tmp_path / 'work'
-    work.mkdir()
-    (work / LOCK_FILE).write_text(f'{{"pid": {_dead_pid()}}}')
+    holder = subprocess.Popen([sys.executable, '-c', _HOLD, str(work)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == 'locked'
+        assert not _lock_is_free(work)
+    finally:
+        holder.send_signal(signal.SIGKILL)  # no chance to release
+        holder.wait(timeout=30)
+    assert (work / INFO_FILE).exists()  # what the killed holder left
     runner, _ = _train(work, '--cfg-options', 'train_cfg.max_epochs=1')
     assert runner.epoch == 1
-    assert not (work / LOCK_FILE).exists()
+    assert _lock_is_free(work)
+    assert not (work / INFO_FILE).exists()
     log = _log_text(runner)
-    assert 'took over the stale lock' in log
+    assert (f'the previous training (pid {holder.pid}, no such process) '
+            'ended without releasing') in log
+
+
+def _race(work, start, done, results):
+    """One of the racers: try the lock once, hold it until ``done``."""
+    start.wait(timeout=10)
+    try:
+        lock = WorkDirLock(work).acquire()
+    except WorkDirLockedError as err:
+        results.put(('refused', str(err)))
+        return
+    results.put(('held', os.getpid()))
+    done.wait(timeout=10)
+    lock.release()
+
+
+def test_six_racers_one_holder(tmp_path):
+    work = str(tmp_path / 'work')
+    ctx = multiprocessing.get_context('fork')  # no re-import: fast
+    start, done, results = ctx.Event(), ctx.Event(), ctx.Queue()
+    racers = [ctx.Process(target=_race, args=(work, start, done, results))
+              for _ in range(6)]
+    for racer in racers:
+        racer.start()
+    start.set()
+    try:
+        outcomes = [results.get(timeout=10) for _ in racers]
+    finally:
+        done.set()
+        for racer in racers:
+            racer.join(timeout=10)
+            if racer.is_alive():
+                racer.kill()
+    kinds = sorted(kind for kind, _ in outcomes)
+    assert kinds == ['held'] + ['refused'] * 5
+    # a racer refused before the winner wrote its info says 'pid ?'
+    assert all(text.startswith(f'{work}: another training (pid ')
+               for kind, text in outcomes if kind == 'refused')
+    assert all(racer.exitcode == 0 for racer in racers)
+
+
+def test_the_lock_is_taken_by_rank_zero_only(monkeypatch):
+    for name in ('RANK', 'WORLD_SIZE'):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv('RANK', '1')  # a stray RANK, one process
+    assert takes_work_dir_lock('none')
+    assert takes_work_dir_lock('pytorch')  # no WORLD_SIZE: one process
+    monkeypatch.setenv('WORLD_SIZE', '1')
+    assert takes_work_dir_lock('pytorch')
+    monkeypatch.setenv('WORLD_SIZE', '2')
+    assert not takes_work_dir_lock('pytorch')
+    assert takes_work_dir_lock('none')  # no launcher: no process group
+    monkeypatch.setenv('RANK', '0')
+    assert takes_work_dir_lock('pytorch')
 
 
 def test_train_resume_says_which_checkpoint(tmp_path):

@@ -28,9 +28,9 @@ from skge_mm.agents.sensor_input import bgra_depth_to_metres
 from skge_mm.datasets.carla_io import decode_depth, write_png
 from skge_mm.datasets.transforms import LoadCarlaDepth
 from skge_mm.engine import safe_torch_load
+from skge_mm.engine.checkpoint_loading import load_checkpoint_strict
 from skge_mm.models.utils import (CheckpointConversionError, authors_to_skge,
                                   skge_to_authors, unwrap_state_dict)
-from skge_mm.utils.checkpoint_loading import load_checkpoint_strict
 
 REPO = Path(__file__).resolve().parents[1]
 X13_CFG = REPO / 'configs/x13/x13_authors.py'

@@ -26,10 +26,10 @@ from skge_mm.deploy import (AFTER_SDC, INPUT_NAMES, ON_ONNX_SDC, OUTPUT_NAMES,
                             check_parity, driving_frames, export_driver,
                             export_onnx, format_parity, frame_indices,
                             heads_on_sdc, resolve_exporter, written_opset)
+from skge_mm.engine.checkpoint_loading import (CheckpointLoadError,
+                                               load_checkpoint_strict)
 from skge_mm.testing.driving_inputs import (SKY_DEPTH_M,
                                             synthetic_driving_inputs)
-from skge_mm.utils.checkpoint_loading import (CheckpointLoadError,
-                                              load_checkpoint_strict)
 from skge_mm.utils.tensor_compare import (DiscreteDiff, seg_argmax_flips,
                                           tensor_diff)
 
@@ -163,7 +163,7 @@ def test_trained_x13_onnx_matches_pytorch_on_driving_frames(x13_export):
     assert report.path == str(path)
     # only the finished file is left: no partial file beside it
     assert sorted(p.name for p in path.parent.glob('*.onnx')) == ['x13.onnx']
-    assert not list(path.parent.glob('.*partial*'))
+    assert not list(path.parent.glob('.*.tmp*'))
 
 
 @pytest.mark.slow

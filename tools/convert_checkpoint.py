@@ -30,11 +30,11 @@ from typing import List, Optional
 import torch
 from mmengine.registry import init_default_scope
 
+from skge_mm.engine.checkpoint_loading import read_checkpoint
 from skge_mm.models.utils import (AUTHORS_FORMATS, CheckpointConversionError,
                                   authors_to_skge, skge_to_authors,
                                   unwrap_state_dict, zero_unused_skgeswin)
 from skge_mm.utils import cli
-from skge_mm.utils.checkpoint_loading import read_checkpoint
 
 REPO = Path(__file__).resolve().parents[1]
 #: the config each of the authors' models converts into by default

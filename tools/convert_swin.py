@@ -19,10 +19,10 @@ from typing import Dict, List, Optional
 
 import torch
 
+from skge_mm.engine.checkpoint_loading import read_checkpoint
 from skge_mm.models.utils import (find_swin_roots, swin_mmseg_to_timm,
                                   swin_timm_to_mmseg)
 from skge_mm.utils import cli
-from skge_mm.utils.checkpoint_loading import read_checkpoint
 
 _CONVERTERS = {'mmseg': swin_timm_to_mmseg, 'timm': swin_mmseg_to_timm}
 

@@ -15,9 +15,9 @@ import os.path as osp
 from mmengine.registry import RUNNERS
 from mmengine.runner import Runner
 
+from skge_mm.engine.checkpoint_loading import (load_checkpoint_strict,
+                                               read_checkpoint)
 from skge_mm.utils import cli
-from skge_mm.utils.checkpoint_loading import (load_checkpoint_strict,
-                                              read_checkpoint)
 from skge_mm.utils.runner_config import (add_runner_args, format_run_summary,
                                          load_runner_config, parse_runner_args)
 

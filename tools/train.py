@@ -3,8 +3,8 @@
     python tools/train.py CONFIG [--work-dir DIR] [--resume] [--amp]
         [--cfg-options key=value ...] [--launcher none|pytorch]
 
-One training per work dir: ``WORK_DIR/train.lock`` refuses a second one (a
-lock left by a killed run is taken over with a warning). ``--resume``
+One training per work dir: an OS lock on ``WORK_DIR/train.lock`` refuses a
+second one (a killed run's lock is freed by the OS). ``--resume``
 continues from the checkpoint ``WORK_DIR/last_checkpoint`` names, or from the
 newest loadable one when that is truncated or corrupt, and says so
 (docs/reliability.md#checkpoints). Expected failures print one line
@@ -19,7 +19,8 @@ from mmengine.logging import print_log
 from mmengine.registry import RUNNERS
 from mmengine.runner import Runner
 
-from skge_mm.engine.plain_checkpoint import WorkDirLock, find_resume_checkpoint
+from skge_mm.engine.resume_discovery import find_resume_checkpoint
+from skge_mm.engine.work_dir_lock import WorkDirLock, takes_work_dir_lock
 from skge_mm.utils import cli
 from skge_mm.utils.runner_config import (add_runner_args, format_run_summary,
                                          load_runner_config, parse_runner_args)
@@ -86,11 +87,6 @@ def choose_resume_checkpoint(cfg: Config) -> list:
     return choice.notes
 
 
-def _is_rank_zero() -> bool:
-    """Rank 0 of a launcher's processes (or the only process)."""
-    return os.environ.get('RANK', '0') == '0'
-
-
 @cli.tool_main
 def main(argv=None):
     """Train as the command line (or ``argv``) says; returns the Runner."""
@@ -103,7 +99,8 @@ def main(argv=None):
     cfg.resume = args.resume
 
     existed = osp.isdir(cfg.work_dir)
-    lock = WorkDirLock(cfg.work_dir) if _is_rank_zero() else None
+    lock = (WorkDirLock(cfg.work_dir) if takes_work_dir_lock(args.launcher)
+            else None)
     if lock is not None:
         lock.acquire()  # before anything is written into the work dir
     try:
@@ -114,7 +111,7 @@ def main(argv=None):
                           else RUNNERS.build(cfg))
     except BaseException:
         if lock is not None:
-            lock.release()
+            lock.release(remove_lock_file=not existed)
         if not existed and osp.isdir(cfg.work_dir):
             try:
                 os.rmdir(cfg.work_dir)  # only if the failed start left none

@@ -26,9 +26,9 @@ from mmengine.registry import init_default_scope
 from mmseg.registry import DATASETS, MODELS
 from tqdm import tqdm
 
+from skge_mm.engine.checkpoint_loading import (load_checkpoint_strict,
+                                               read_checkpoint)
 from skge_mm.utils import cli
-from skge_mm.utils.checkpoint_loading import (load_checkpoint_strict,
-                                              read_checkpoint)
 from skge_mm.visualization import panel_file_name, prediction_panel, save_png
 
 

@@ -7,7 +7,7 @@ from mmengine.logging import print_log
 from mmengine.registry import init_default_scope
 from mmseg.registry import MODELS
 
-from skge_mm.utils.checkpoint_loading import load_checkpoint_strict
+from skge_mm.engine.checkpoint_loading import load_checkpoint_strict
 
 WARNING = 30
 

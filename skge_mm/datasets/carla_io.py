@@ -17,6 +17,8 @@ from typing import Any, Dict, Optional, Tuple
 import cv2
 import numpy as np
 
+from skge_mm.utils.errors import ExpectedError
+
 #: CARLA depth code: metres = (R + 256 G + 65536 B) / (256^3 - 1) * 1000
 DEPTH_CODE_MAX = 256**3 - 1
 DEPTH_FAR_M = 1000.0
@@ -53,7 +55,7 @@ COMMAND_VALUES = (-1, 1, 2, 3, 4, 5, 6)
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
-class CarlaDataError(ValueError):
+class CarlaDataError(ExpectedError, ValueError):
     """A data file is missing, unreadable or holds a bad value.
 
     Args:
@@ -68,8 +70,8 @@ class CarlaDataError(ValueError):
     def __init__(self, path: str, field: str, reason: str, detail: str = ''):
         self.path, self.field, self.reason = str(path), field, reason
         self.detail = detail
-        msg = f'{path}: field {field!r}: {reason}'
-        super().__init__(f'{msg} ({detail})' if detail else msg)
+        what = f'field {field!r}: {reason}'
+        super().__init__(path, f'{what} ({detail})' if detail else what)
 
 
 def os_error(path: str, err: OSError,

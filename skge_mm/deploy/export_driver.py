@@ -6,10 +6,10 @@ from mmengine.logging import print_log
 from mmengine.registry import init_default_scope
 from mmseg.registry import MODELS
 
+from skge_mm.engine.checkpoint_loading import (CheckpointLoadError,
+                                               load_checkpoint_strict)
 from skge_mm.testing.driving_inputs import synthetic_driving_inputs
 from skge_mm.utils import cli
-from skge_mm.utils.checkpoint_loading import (CheckpointLoadError,
-                                              load_checkpoint_strict)
 from .driver_tensor_module import DriverTensorModule
 from .driving_frames import DEFAULT_FRAMES, driving_frames
 from .errors import ExportInputError
@@ -40,7 +40,7 @@ def build_export_driver(config: str, checkpoint: Optional[str],
             unreadable config, no ``model``, a model that cannot be built
             or has no tensor mode (:class:`ExportInputError`).
         CheckpointLoadError: a missing, unsafe or mismatched checkpoint
-            (``skge_mm.utils.checkpoint_loading.load_checkpoint_strict``:
+            (``skge_mm.engine.checkpoint_loading.load_checkpoint_strict``:
             the first few missing, unexpected and wrongly shaped keys).
     """
     cfg = cli.load_config(config, cfg_options)

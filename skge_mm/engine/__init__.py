@@ -2,9 +2,9 @@
 random states."""
 from .hooks import ExactResumeHook, PlainCheckpointHook
 from .mgn import MGNBalancer
-from .plain_checkpoint import (UnsafeCheckpointError, from_plain,
-                               safe_torch_load, to_plain)
 from .rng_state import capture_rng_state, restore_rng_state, seed_worker
+from .safe_checkpoint_load import (UnsafeCheckpointError, from_plain,
+                                   safe_torch_load, to_plain)
 
 __all__ = ['ExactResumeHook', 'MGNBalancer', 'PlainCheckpointHook',
            'UnsafeCheckpointError', 'capture_rng_state', 'from_plain',

@@ -1,25 +1,23 @@
-"""Utilities: environment checks and the mmcv-lite fallback."""
-from .env_check import check_mmcv_version
-from .mmcv_ext_fallback import (MMCVOpUnavailable, install_mmcv_ext_standin,
-                                is_standin_installed)
-from .tensor_compare import (DiscreteDiff, TensorDiff, diff_table,
-                             discrete_diff, judged_failures, seg_argmax_flips,
-                             tensor_diff)
+"""The ground floor: pure-Python helpers every layer may use.
 
-__all__ = ['MMCVOpUnavailable', 'check_mmcv_version',
-           'install_mmcv_ext_standin', 'is_standin_installed']
-__all__ += ['DiscreteDiff', 'TensorDiff', 'diff_table', 'discrete_diff',
-            'judged_failures', 'seg_argmax_flips', 'tensor_diff']
+It imports nothing of the rest of skge_mm. The modules: ``errors`` (the
+``ExpectedError`` base), ``atomic_write`` (the one atomic writer), ``cli``
+(the tools' console, re-exporting ``arg_types``, ``path_checks`` and the
+config loading of ``runner_config``), ``env_check`` and
+``mmcv_ext_fallback``. Importing this package loads none of them; the names
+below are loaded on first use.
+"""
+from importlib import import_module
 
-#: loaded on first use (they import mmengine / mmseg, which must wait for
-#: the mmcv fallback): the tools' one-line errors and strict loading
-_LAZY = dict(CheckpointLoadError='checkpoint_loading',
-             load_checkpoint_strict='checkpoint_loading')
-__all__ += ['CheckpointLoadError', 'load_checkpoint_strict']
+#: name -> module that defines it
+_LAZY = dict(check_mmcv_version='env_check',
+             MMCVOpUnavailable='mmcv_ext_fallback',
+             install_mmcv_ext_standin='mmcv_ext_fallback',
+             is_standin_installed='mmcv_ext_fallback')
+__all__ = sorted(_LAZY)
 
 
 def __getattr__(name):
     if name in _LAZY:
-        from importlib import import_module
         return getattr(import_module(f'.{_LAZY[name]}', __name__), name)
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -35,10 +35,11 @@ API:
 
 * :class:`CLIError` ``(where, what)``: raise it for an expected failure.
 * :func:`tool_main`: decorator of ``main(argv=None)``. It turns
-  :class:`CLIError` and the known input errors (:func:`expected_message`:
-  checkpoint, leaderboard-file, dataset and resume errors, a work dir
-  locked by another training, unknown registry types, ``OSError`` with a
-  file name) into the line above; then it raises :class:`CLIExit` (a
+  :class:`~skge_mm.utils.errors.ExpectedError` (:class:`CLIError`, and the
+  domain errors deriving from it: checkpoint, leaderboard-file, dataset and
+  resume errors, a work dir locked by another training, ...), unknown
+  registry types and an ``OSError`` with a file name into the line above
+  (:func:`expected_message`); then it raises :class:`CLIExit` (a
   ``SystemExit`` with code 2 whose ``str`` is the message; for a
   ``KeyError`` / ``ValueError`` it is an instance of that class too, so
   in-process callers that caught it keep working) or, with
@@ -150,35 +151,17 @@ def registry_message(err: BaseException) -> Optional[str]:
 
 
 def expected_message(err: BaseException) -> Optional[str]:
-    """``<where>: <what>`` of an expected failure, ``None`` for a bug."""
+    """``<where>: <what>`` of an expected failure, ``None`` for a bug.
+
+    Expected: an :class:`~skge_mm.utils.errors.ExpectedError`, mmengine's
+    unknown-type ``KeyError`` (``config: unknown type ...``) and an
+    ``OSError`` naming its file.
+    """
     if isinstance(err, ExpectedError):
         return one_line(err)
     message = registry_message(err)
     if message is not None:
         return f'config: {message}'
-    known = []
-    with contextlib.suppress(ImportError):
-        from skge_mm.engine.plain_checkpoint import (CorruptCheckpointError,
-                                                     ResumeError,
-                                                     UnsafeCheckpointError,
-                                                     WorkDirLockedError)
-        if isinstance(err, (CorruptCheckpointError, UnsafeCheckpointError)):
-            if getattr(err, 'filename', ''):
-                return one_line(f'{err.filename}: {err.reason}')
-            return one_line(err)
-        known += [ResumeError, WorkDirLockedError]
-    with contextlib.suppress(ImportError):
-        from skge_mm.utils.checkpoint_loading import CheckpointLoadError
-        known.append(CheckpointLoadError)
-    with contextlib.suppress(ImportError):
-        from skge_mm.evaluation.leaderboard.results_file import \
-            LeaderboardFormatError
-        known.append(LeaderboardFormatError)
-    with contextlib.suppress(ImportError):
-        from skge_mm.datasets.carla_io import CarlaDataError
-        known.append(CarlaDataError)
-    if known and isinstance(err, tuple(known)):
-        return one_line(err)
     if isinstance(err, OSError) and err.filename:
         return one_line(f'{err.filename}: {err.strerror or err}')
     return None

@@ -23,6 +23,18 @@ class ExpectedError(Exception):
         self.where, self.what = str(where), str(what)
         super().__init__(f'{self.where}: {self.what}')
 
+    def __reduce__(self):
+        # subclasses take other arguments: unpickle without __init__ (e.g.
+        # an error raised in a DataLoader worker or another process)
+        return _rebuild, (type(self), self.args, self.__dict__)
+
+
+def _rebuild(cls, args, state):
+    err = cls.__new__(cls, *args)
+    err.args = args
+    err.__dict__.update(state)
+    return err
+
 
 def one_line(text) -> str:
     """``text`` with every run of whitespace (newlines too) as one space."""

@@ -1,16 +1,37 @@
-"""mmengine's CheckpointHook, made safe against a kill during a save."""
+"""mmengine's CheckpointHook, made safe against a kill during a save, and
+the atomic local file backend it writes through."""
 import os.path as osp
 from typing import List
 
 from mmengine.dist import is_main_process
+from mmengine.fileio import LocalBackend, register_backend
 from mmengine.hooks import CheckpointHook
 from mmseg.registry import HOOKS
 
-from ..plain_checkpoint import (find_resume_checkpoint, remove_stale_tmp_files,
-                                write_last_checkpoint)
+from skge_mm.utils.atomic_write import atomic_write, remove_stale_tmp_files
+from ..resume_discovery import find_resume_checkpoint, write_last_checkpoint
 
 #: the file backend that writes through a temporary file and a rename
 ATOMIC_BACKEND = dict(backend='skge_atomic_local')
+
+
+class AtomicLocalBackend(LocalBackend):
+    """mmengine's local file backend whose puts are :func:`atomic_write`.
+
+    Registered as ``'skge_atomic_local'``; :class:`AtomicCheckpointHook`
+    passes ``backend_args=dict(backend='skge_atomic_local')`` for a local
+    out dir, so ``Runner.save_checkpoint`` writes each checkpoint
+    atomically.
+    """
+
+    def put(self, obj: bytes, filepath) -> None:
+        atomic_write(str(filepath), obj)
+
+    def put_text(self, obj: str, filepath, encoding: str = 'utf-8') -> None:
+        atomic_write(str(filepath), obj, encoding)
+
+
+register_backend(ATOMIC_BACKEND['backend'], AtomicLocalBackend, force=True)
 
 
 class _DeferredRemovals:
@@ -38,8 +59,8 @@ class AtomicCheckpointHook(CheckpointHook):
     differences (docs/reliability.md#checkpoints):
 
     * every checkpoint of a local out dir is written to a temporary file in
-      the same folder, fsynced and renamed into place (``AtomicLocalBackend``
-      of ``skge_mm/engine/plain_checkpoint.py``);
+      the same folder, fsynced and renamed into place
+      (:class:`AtomicLocalBackend`);
     * checkpoints beyond ``max_keep_ckpts`` and the previous best checkpoint
       are deleted only after the new one is complete and
       ``last_checkpoint`` points at it (mmengine deletes them first);

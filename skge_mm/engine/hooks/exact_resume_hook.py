@@ -15,10 +15,10 @@ from mmseg.registry import HOOKS
 from torch.utils.data import BatchSampler, DataLoader
 
 from ..mgn import MGNBalancer
-from ..plain_checkpoint import from_plain, to_plain
 from ..rng_state import (SkipFirstSampler, capture_rng_state, derive_seed,
                          epoch_generator, restore_rng_state, sampler_state,
                          seed_worker)
+from ..safe_checkpoint_load import from_plain, to_plain
 from .nonfinite_guard_hook import NonFiniteGuardHook
 
 #: top-level checkpoint key of the state this hook saves

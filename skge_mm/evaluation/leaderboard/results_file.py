@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple, Union
 
+from skge_mm.utils.errors import ExpectedError
+
 #: infraction keys of a leaderboard-1.0 record (LB-2020 and later 1.0 branches)
 INFRACTION_KEYS_1_0 = ('collisions_pedestrian', 'collisions_vehicle',
                        'collisions_layout', 'red_light', 'stop_infraction',
@@ -37,7 +39,7 @@ MAX_NESTING = 64
 MAX_COUNT = 2**53
 
 
-class LeaderboardFormatError(ValueError):
+class LeaderboardFormatError(ExpectedError, ValueError):
     """A result file (or record) that does not follow the leaderboard layout.
 
     Args:
@@ -48,7 +50,7 @@ class LeaderboardFormatError(ValueError):
 
     def __init__(self, source: str, field: str, problem: str) -> None:
         self.source, self.field, self.problem = source, field, problem
-        super().__init__(f'{source}: field `{field}`: {problem}')
+        super().__init__(source, f'field `{field}`: {problem}')
 
 
 @dataclass(frozen=True)

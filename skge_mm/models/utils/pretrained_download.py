@@ -57,7 +57,7 @@ def load_url_state_dict(
         return fetch(map_location='cpu', progress=True, weights_only=True)
     except pickle.UnpicklingError as exc:
         raise UnsafeCheckpointError(
-            f'{owner}: refused {cached}: its pickle needs objects outside '
+            cached, f'refused ({owner}): its pickle needs objects outside '
             f'the weights-only allow-list ({exc})') from None
     except OSError as exc:
         if os.path.isfile(cached):

@@ -13,7 +13,7 @@ mostly random model.
 
 Example::
 
-    from skge_mm.utils.checkpoint_loading import load_checkpoint_strict
+    from skge_mm.engine.checkpoint_loading import load_checkpoint_strict
     checkpoint = load_checkpoint_strict(model, 'work_dirs/x13/epoch_6.pth')
 """
 import os
@@ -23,9 +23,9 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 from torch import Tensor, nn
 
-from skge_mm.engine.plain_checkpoint import (CorruptCheckpointError,
-                                             UnsafeCheckpointError,
-                                             safe_torch_load)
+from skge_mm.utils.errors import ExpectedError
+from .safe_checkpoint_load import (CorruptCheckpointError,
+                                   UnsafeCheckpointError, safe_torch_load)
 
 #: keys of each kind named in a mismatch message
 SHOWN_KEYS = 3
@@ -35,7 +35,7 @@ X13_AUTHOR_PREFIXES = ('RGB_encoder.', 'module.RGB_encoder.')
 DEFAULT_REVISE_KEYS = ((r'^module\.', ''), )
 
 
-class CheckpointLoadError(ValueError):
+class CheckpointLoadError(ExpectedError, ValueError):
     """A checkpoint that cannot be loaded into the model.
 
     Attributes:
@@ -45,7 +45,7 @@ class CheckpointLoadError(ValueError):
 
     def __init__(self, path: str, problem: str) -> None:
         self.path, self.problem = path, problem
-        super().__init__(f'{path}: {problem}')
+        super().__init__(path, problem)
 
 
 def _shape(value) -> List[int]:
@@ -78,7 +78,7 @@ def read_checkpoint(path: str) -> dict:
     except CorruptCheckpointError as err:
         raise CheckpointLoadError(path, err.reason) from None
     except UnsafeCheckpointError as err:
-        raise CheckpointLoadError(path, err.reason or str(err)) from None
+        raise CheckpointLoadError(path, err.reason) from None
     except (OSError, RuntimeError) as err:
         text = str(err).strip().splitlines()
         raise CheckpointLoadError(
