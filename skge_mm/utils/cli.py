@@ -1,4 +1,12 @@
-"""One-line errors for the command-line tools in ``tools/``.
+"""The tools' console: one-line errors, argument parsing, reports.
+
+Tools import ``cli`` only: it re-exports the argument types
+(:mod:`~skge_mm.utils.arg_types`), the file checks
+(:mod:`~skge_mm.utils.path_checks`), config loading
+(:mod:`~skge_mm.utils.runner_config`), :func:`atomic_output`
+(:mod:`~skge_mm.utils.atomic_write`) and :class:`CLIError`
+(:mod:`~skge_mm.utils.errors`). None of these imports torch or mmengine
+at module level.
 
 An expected failure -- a missing, unreadable or unsafe file, an unknown
 registry type, a bad ``--cfg-options`` entry, an invalid number, an output
@@ -34,7 +42,7 @@ How a tool adopts it::
 API:
 
 * :class:`CLIError` ``(where, what)``: raise it for an expected failure.
-* :func:`tool_main`: decorator of ``main(argv=None)``. It turns
+* :func:`tool_main`: decorator of ``main(argv=None)``. It turns every
   :class:`~skge_mm.utils.errors.ExpectedError` (:class:`CLIError`, and the
   domain errors deriving from it: checkpoint, leaderboard-file, dataset and
   resume errors, a work dir locked by another training, ...), unknown
@@ -64,23 +72,25 @@ API:
 * :func:`atomic_output`: a temporary path renamed to the output on success.
 """
 import argparse
-import contextlib
 import functools
 import json
-import math
-import os
-import os.path as osp
 import re
 import sys
-import tempfile
-from typing import Callable, Dict, Iterator, List, Optional
+from typing import Callable, Dict, List, Optional
 
-from .atomic_write import atomic_output  # noqa: F401  (the tools use it)
-from .errors import EXIT_CODE, ExpectedError, one_line
-
-
-class CLIError(ExpectedError):
-    """An expected failure of a tool: ``error: <where>: <what>``."""
+# the tools' one module: what they use of the modules below, re-exported
+from .arg_types import (finite_float, fraction,  # noqa: F401
+                        non_negative_float, non_negative_int, positive_float,
+                        positive_int)
+from .atomic_write import atomic_output  # noqa: F401
+from .errors import (EXIT_CODE, CLIError, CLIKeyError,  # noqa: F401
+                     ExpectedError, first_sentence, one_line)
+from .path_checks import (NO_CHECKPOINT, check_folder_name,  # noqa: F401
+                          check_input_dir, check_input_file, check_output_dir,
+                          check_output_file, checkpoint_or_none)
+from .runner_config import (building, check_runner_numbers,  # noqa: F401
+                            load_config, merge_cfg_options, read_config,
+                            registry_message, removing_new_entries)
 
 
 class CLIExit(SystemExit):
@@ -102,16 +112,6 @@ class _CLIValueExit(CLIExit, ValueError):
     """:class:`CLIExit` of a ``ValueError`` (callers catching it still do)."""
 
 
-class CLIKeyError(CLIError, KeyError):
-    """A :class:`CLIError` that is also a ``KeyError`` (e.g. unknown keys).
-
-    Its exit is a ``KeyError`` too, so in-process callers of a tool's
-    ``main`` that caught the ``KeyError`` keep working.
-    """
-
-    __str__ = Exception.__str__  # not KeyError's quoted repr
-
-
 def print_report(table: str, report: Dict, as_json: bool) -> None:
     """A tool's result: the table on stdout, or with ``--json`` the table on
     stderr and ``report`` as indented JSON on stdout (nothing else there)."""
@@ -122,33 +122,9 @@ def print_report(table: str, report: Dict, as_json: bool) -> None:
         print(table)
 
 
-def _first_sentence(err: BaseException, limit: int = 200) -> str:
-    text = err.args[0] if isinstance(err, KeyError) and err.args else err
-    text = one_line(text)
-    return text[:limit] if text else type(err).__name__
-
-
 # --------------------------------------------------------------------------
 # exceptions → one line
 # --------------------------------------------------------------------------
-
-_REGISTRY = re.compile(r'(\S+) is not in the (\S+) registry')
-
-
-def registry_message(err: BaseException) -> Optional[str]:
-    """``unknown type 'X' ...`` for mmengine's unknown-type ``KeyError``."""
-    if not isinstance(err, KeyError):
-        return None
-    text = str(err.args[0]) if err.args else ''
-    match = _REGISTRY.search(text)
-    if match is None:
-        return None
-    inside = re.findall(r'class `(\w+)` in ', text)
-    where = f" (in {' > '.join(inside)})" if inside else ''
-    return (f'unknown type {match.group(1)!r}{where}: not in the '
-            f'{match.group(2)} registry; check the spelling, or import the '
-            'module that registers it (custom_imports)')
-
 
 def expected_message(err: BaseException) -> Optional[str]:
     """``<where>: <what>`` of an expected failure, ``None`` for a bug.
@@ -223,7 +199,7 @@ def _cfg_options_action(base):
             except (ValueError, TypeError, AssertionError) as err:
                 raise argparse.ArgumentError(
                     self, f'cannot parse {values!r}: '
-                    f'{_first_sentence(err)}') from None
+                    f'{first_sentence(err)}') from None
 
     return CfgOptionsAction
 
@@ -260,289 +236,3 @@ class ArgumentParser(argparse.ArgumentParser):
             text = f'{self.prog}: {message}'
         print(f'error: {text}', file=sys.stderr, flush=True)
         raise CLIExit(f'error: {text}')
-
-
-def _number(text: str, kind: Callable, check: Callable[[float], bool],
-            wanted: str):
-    try:
-        value = kind(text)
-    except (TypeError, ValueError):
-        raise argparse.ArgumentTypeError(
-            f'must be {wanted}, got {text!r}') from None
-    if kind is float and not math.isfinite(value) or not check(value):
-        raise argparse.ArgumentTypeError(f'must be {wanted}, got {text!r}')
-    return value
-
-
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    return _number(text, int, lambda v: v >= 1, 'an integer >= 1')
-
-
-def non_negative_int(text: str) -> int:
-    """argparse type: an integer >= 0."""
-    return _number(text, int, lambda v: v >= 0, 'an integer >= 0')
-
-
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    return _number(text, float, lambda v: v > 0, 'a finite number > 0')
-
-
-def non_negative_float(text: str) -> float:
-    """argparse type: a finite number >= 0."""
-    return _number(text, float, lambda v: v >= 0, 'a finite number >= 0')
-
-
-def finite_float(text: str) -> float:
-    """argparse type: a finite number."""
-    return _number(text, float, lambda v: True, 'a finite number')
-
-
-def fraction(text: str) -> float:
-    """argparse type: a number in [0, 1]."""
-    return _number(text, float, lambda v: 0.0 <= v <= 1.0,
-                   'a number in [0, 1]')
-
-
-# --------------------------------------------------------------------------
-# files and folders
-# --------------------------------------------------------------------------
-
-
-def check_input_file(path: str, what: str = 'file') -> str:
-    """``path`` exists, is a file and can be read; returns it.
-
-    Raises:
-        CLIError: ``<path>: <what> not found`` / ``is a directory`` /
-            ``not readable``.
-    """
-    if not path:
-        raise CLIError(what, 'empty path')
-    if not osp.exists(path):
-        raise CLIError(path, f'{what} not found')
-    if osp.isdir(path):
-        raise CLIError(path, f'is a directory, not a {what}')
-    try:
-        with open(path, 'rb') as f:
-            f.read(1)
-    except OSError as err:
-        raise CLIError(path, f'{what} not readable ({err.strerror})') from None
-    return path
-
-
-#: the CHECKPOINT argument of the tools that means "random initial weights"
-NO_CHECKPOINT = 'none'
-
-
-def checkpoint_or_none(text: Optional[str],
-                       what: str = 'checkpoint') -> Optional[str]:
-    """A tool's CHECKPOINT argument: None for ``none`` (any case) or None
-    (random weights), else the file, checked by :func:`check_input_file`.
-    """
-    if text is None or text.lower() == NO_CHECKPOINT:
-        return None
-    return check_input_file(text, what)
-
-
-def check_input_dir(path: str, what: str = 'folder') -> str:
-    """``path`` is an existing, listable folder; returns it."""
-    if not path:
-        raise CLIError(what, 'empty path')
-    if not osp.exists(path):
-        raise CLIError(path, f'{what} not found')
-    if not osp.isdir(path):
-        raise CLIError(path, f'not a folder ({what})')
-    try:
-        os.listdir(path)
-    except OSError as err:
-        raise CLIError(path, f'{what} not readable ({err.strerror})') from None
-    return path
-
-
-def _writable_ancestor(folder: str, where: str) -> None:
-    """The nearest existing ancestor of ``folder`` must take new files."""
-    probe = osp.abspath(folder)
-    while not osp.exists(probe):
-        parent = osp.dirname(probe)
-        if parent == probe:
-            break
-        probe = parent
-    if not osp.isdir(probe):
-        raise CLIError(where, f'cannot create it: {probe} is not a folder')
-    try:
-        fd, tmp = tempfile.mkstemp(prefix='.write-probe-', dir=probe)
-        os.close(fd)
-        os.remove(tmp)
-    except OSError as err:
-        raise CLIError(where, f'cannot write into {probe} '
-                       f'({err.strerror})') from None
-
-
-def check_output_file(path: str, field: str = '--out') -> str:
-    """The file ``path`` can be created or replaced; returns it.
-
-    Checks the nearest existing folder by creating and removing a probe
-    file, so a read-only or missing location fails before the work.
-
-    Raises:
-        CLIError: ``<field> <path>: ...``.
-    """
-    if not path:
-        raise CLIError(field, 'empty path')
-    where = f'{field} {path}'
-    if osp.isdir(path):
-        raise CLIError(where, 'is a folder, expected a file path')
-    if osp.exists(path) and not os.access(path, os.W_OK):
-        raise CLIError(where, 'exists and is not writable')
-    _writable_ancestor(osp.dirname(osp.abspath(path)), where)
-    return path
-
-
-def check_output_dir(path: str, field: str = '--out') -> str:
-    """The folder ``path`` exists or can be created and takes new files."""
-    if not path:
-        raise CLIError(field, 'empty path')
-    where = f'{field} {path}'
-    if osp.exists(path) and not osp.isdir(path):
-        raise CLIError(where, 'exists and is not a folder')
-    _writable_ancestor(path, where)
-    return path
-
-
-def check_folder_name(base: str, name: str, field: str) -> str:
-    """``name`` is one folder name, so ``base/name`` stays inside ``base``.
-
-    Raises:
-        CLIError: absolute paths, ``..``, separators, or a symlink leading
-            out of ``base``.
-    """
-    bad = (not name or name in (os.curdir, os.pardir) or osp.isabs(name)
-           or '/' in name or os.sep in name or '\0' in name
-           or (os.altsep and os.altsep in name))
-    if not bad and osp.lexists(osp.join(base, name)):
-        inside = osp.realpath(osp.join(base, name))
-        bad = osp.dirname(inside) != osp.realpath(base)
-    if bad:
-        raise CLIError(field, f'{name!r} is not a folder name inside {base} '
-                       "(no '/', '..' or absolute paths)")
-    return name
-
-
-@contextlib.contextmanager
-def removing_new_entries(folder: str) -> Iterator[None]:
-    """On an exception, remove what was created in ``folder`` meanwhile.
-
-    For the start of a run (e.g. mmengine's ``Runner`` creates
-    ``WORK_DIR/<timestamp>/`` before it builds the model): a failed start
-    leaves the folder as it was (and removes it if it did not exist).
-    """
-    existed = osp.isdir(folder)
-    before = set(os.listdir(folder)) if existed else set()
-    try:
-        yield
-    except BaseException:
-        import shutil
-        if osp.isdir(folder):
-            for name in set(os.listdir(folder)) - before:
-                path = osp.join(folder, name)
-                if osp.isdir(path) and not osp.islink(path):
-                    shutil.rmtree(path, ignore_errors=True)
-                else:
-                    with contextlib.suppress(OSError):
-                        os.remove(path)
-            if not existed:
-                with contextlib.suppress(OSError):
-                    os.rmdir(folder)
-        raise
-
-
-# --------------------------------------------------------------------------
-# configs
-# --------------------------------------------------------------------------
-
-
-@contextlib.contextmanager
-def read_config(path: str) -> Iterator[None]:
-    """Errors while reading the config ``path`` → ``CLIError(path, ...)``."""
-    check_input_file(path, 'config file')
-    try:
-        yield
-    except CLIError:
-        raise
-    except Exception as err:  # a config is Python: anything can fail
-        raise CLIError(path, f'cannot read the config: '
-                       f'{type(err).__name__}: {_first_sentence(err)}'
-                       ) from None
-
-
-def merge_cfg_options(cfg, options: Optional[dict]) -> None:
-    """``cfg.merge_from_dict(options)`` with one-line errors."""
-    if not options:
-        return
-    try:
-        cfg.merge_from_dict(options)
-    except (KeyError, TypeError, ValueError, AttributeError,
-            IndexError) as err:
-        raise CLIError('--cfg-options', _first_sentence(err)) from None
-
-
-def load_config(path: str, cfg_options: Optional[dict] = None):
-    """``mmengine.Config.fromfile(path)`` plus ``--cfg-options``.
-
-    Raises:
-        CLIError: missing or unreadable file, a config that fails to
-            execute, options that do not merge.
-    """
-    from mmengine.config import Config
-    with read_config(path):
-        cfg = Config.fromfile(path)
-    merge_cfg_options(cfg, cfg_options)
-    return cfg
-
-
-@contextlib.contextmanager
-def building(config: str) -> Iterator[None]:
-    """An unknown registry type while building → ``CLIError(config, ...)``.
-
-    Other exceptions pass unchanged.
-    """
-    try:
-        yield
-    except KeyError as err:
-        message = registry_message(err)
-        if message is None:
-            raise
-        raise CLIError(config, message) from None
-
-
-def check_runner_numbers(cfg, source: str = 'config') -> None:
-    """Batch sizes, worker counts and loop lengths of a runner config.
-
-    ``<split>_dataloader.batch_size`` must be an integer >= 1,
-    ``num_workers`` >= 0; ``train_cfg.max_epochs`` / ``max_iters`` /
-    ``val_interval`` >= 1.
-
-    Raises:
-        CLIError: ``<field>: must be an integer >= N, got V (<source>)``.
-    """
-    def check(field: str, value, low: int) -> None:
-        if isinstance(value, bool) or not isinstance(value, int) or (
-                value < low):
-            raise CLIError(field, f'must be an integer >= {low}, got '
-                           f'{value!r} ({source})')
-
-    for split in ('train', 'val', 'test'):
-        loader = cfg.get(f'{split}_dataloader')
-        if not isinstance(loader, dict):
-            continue
-        if 'batch_size' in loader:
-            check(f'{split}_dataloader.batch_size', loader['batch_size'], 1)
-        if 'num_workers' in loader:
-            check(f'{split}_dataloader.num_workers', loader['num_workers'],
-                  0)
-    loop = cfg.get('train_cfg')
-    if isinstance(loop, dict):
-        for key in ('max_epochs', 'max_iters', 'val_interval'):
-            if key in loop:
-                check(f'train_cfg.{key}', loop[key], 1)

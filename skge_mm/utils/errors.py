@@ -4,7 +4,8 @@ A domain error (a malformed results file, a corrupt checkpoint, a route
 file that cannot be read, a setting out of range) derives from
 :class:`ExpectedError`; the tools print it as one line
 ``error: <where>: <what>`` and exit with status 2, while any other
-exception is a bug and keeps its traceback. Pure Python, imports nothing.
+exception is a bug and keeps its traceback. :class:`CLIError` is the one a
+tool or a check raises itself. Pure Python, imports nothing.
 """
 
 #: exit status of every expected failure (argparse's too)
@@ -36,6 +37,28 @@ def _rebuild(cls, args, state):
     return err
 
 
+class CLIError(ExpectedError):
+    """An expected failure of a tool: ``error: <where>: <what>``."""
+
+
+class CLIKeyError(CLIError, KeyError):
+    """A :class:`CLIError` that is also a ``KeyError`` (e.g. unknown keys).
+
+    Its exit is a ``KeyError`` too, so in-process callers of a tool's
+    ``main`` that caught the ``KeyError`` keep working.
+    """
+
+    __str__ = Exception.__str__  # not KeyError's quoted repr
+
+
 def one_line(text) -> str:
     """``text`` with every run of whitespace (newlines too) as one space."""
     return ' '.join(str(text).split())
+
+
+def first_sentence(err: BaseException, limit: int = 200) -> str:
+    """An exception's message as one line of at most ``limit`` characters
+    (a ``KeyError``'s key unquoted; the type name if it has no message)."""
+    text = err.args[0] if isinstance(err, KeyError) and err.args else err
+    text = one_line(text)
+    return text[:limit] if text else type(err).__name__

@@ -1,19 +1,169 @@
-"""Config loading, CLI arguments and the run summary of tools/train.py and
-tools/test.py."""
+"""Configs of the tools: loading with one-line errors, the runner's
+arguments, the start of a run and its summary.
+
+* :func:`load_config` (``Config.fromfile`` plus ``--cfg-options``),
+  :func:`read_config`, :func:`merge_cfg_options`, :func:`building` (an
+  unknown registry type names the config, :func:`registry_message`),
+  :func:`check_runner_numbers`: every failure is a :class:`CLIError`
+  ``<file or field>: <what>``;
+* tools/train.py and tools/test.py: :func:`load_runner_config`,
+  :func:`add_runner_args` / :func:`parse_runner_args`,
+  :func:`removing_new_entries` (a failed start leaves the work dir as it
+  was), :func:`format_run_summary`.
+
+mmengine is imported only when a function needs it, so a tool that imports
+``cli`` (which re-exports the loaders) starts fast.
+"""
 import argparse
+import contextlib
 import os
 import os.path as osp
-from typing import Optional, Sequence
+import re
+from typing import TYPE_CHECKING, Iterator, Optional, Sequence
 
-from mmengine.config import Config, DictAction
+from .errors import CLIError, first_sentence
+from .path_checks import check_input_file
 
-from skge_mm.utils import cli
+if TYPE_CHECKING:  # pragma: no cover
+    from mmengine.config import Config
+
+
+_REGISTRY = re.compile(r'(\S+) is not in the (\S+) registry')
+
+
+def registry_message(err: BaseException) -> Optional[str]:
+    """``unknown type 'X' ...`` for mmengine's unknown-type ``KeyError``."""
+    if not isinstance(err, KeyError):
+        return None
+    text = str(err.args[0]) if err.args else ''
+    match = _REGISTRY.search(text)
+    if match is None:
+        return None
+    inside = re.findall(r'class `(\w+)` in ', text)
+    where = f" (in {' > '.join(inside)})" if inside else ''
+    return (f'unknown type {match.group(1)!r}{where}: not in the '
+            f'{match.group(2)} registry; check the spelling, or import the '
+            'module that registers it (custom_imports)')
+
+
+@contextlib.contextmanager
+def read_config(path: str) -> Iterator[None]:
+    """Errors while reading the config ``path`` → ``CLIError(path, ...)``."""
+    check_input_file(path, 'config file')
+    try:
+        yield
+    except CLIError:
+        raise
+    except Exception as err:  # a config is Python: anything can fail
+        raise CLIError(path, f'cannot read the config: '
+                       f'{type(err).__name__}: {first_sentence(err)}'
+                       ) from None
+
+
+def merge_cfg_options(cfg, options: Optional[dict]) -> None:
+    """``cfg.merge_from_dict(options)`` with one-line errors."""
+    if not options:
+        return
+    try:
+        cfg.merge_from_dict(options)
+    except (KeyError, TypeError, ValueError, AttributeError,
+            IndexError) as err:
+        raise CLIError('--cfg-options', first_sentence(err)) from None
+
+
+def load_config(path: str, cfg_options: Optional[dict] = None):
+    """``mmengine.Config.fromfile(path)`` plus ``--cfg-options``.
+
+    Raises:
+        CLIError: missing or unreadable file, a config that fails to
+            execute, options that do not merge.
+    """
+    from mmengine.config import Config
+    with read_config(path):
+        cfg = Config.fromfile(path)
+    merge_cfg_options(cfg, cfg_options)
+    return cfg
+
+
+@contextlib.contextmanager
+def building(config: str) -> Iterator[None]:
+    """An unknown registry type while building → ``CLIError(config, ...)``.
+
+    Other exceptions pass unchanged.
+    """
+    try:
+        yield
+    except KeyError as err:
+        message = registry_message(err)
+        if message is None:
+            raise
+        raise CLIError(config, message) from None
+
+
+def check_runner_numbers(cfg, source: str = 'config') -> None:
+    """Batch sizes, worker counts and loop lengths of a runner config.
+
+    ``<split>_dataloader.batch_size`` must be an integer >= 1,
+    ``num_workers`` >= 0; ``train_cfg.max_epochs`` / ``max_iters`` /
+    ``val_interval`` >= 1.
+
+    Raises:
+        CLIError: ``<field>: must be an integer >= N, got V (<source>)``.
+    """
+    def check(field: str, value, low: int) -> None:
+        if isinstance(value, bool) or not isinstance(value, int) or (
+                value < low):
+            raise CLIError(field, f'must be an integer >= {low}, got '
+                           f'{value!r} ({source})')
+
+    for split in ('train', 'val', 'test'):
+        loader = cfg.get(f'{split}_dataloader')
+        if not isinstance(loader, dict):
+            continue
+        if 'batch_size' in loader:
+            check(f'{split}_dataloader.batch_size', loader['batch_size'], 1)
+        if 'num_workers' in loader:
+            check(f'{split}_dataloader.num_workers', loader['num_workers'],
+                  0)
+    loop = cfg.get('train_cfg')
+    if isinstance(loop, dict):
+        for key in ('max_epochs', 'max_iters', 'val_interval'):
+            if key in loop:
+                check(f'train_cfg.{key}', loop[key], 1)
+
+
+@contextlib.contextmanager
+def removing_new_entries(folder: str) -> Iterator[None]:
+    """On an exception, remove what was created in ``folder`` meanwhile.
+
+    For the start of a run (e.g. mmengine's ``Runner`` creates
+    ``WORK_DIR/<timestamp>/`` before it builds the model): a failed start
+    leaves the folder as it was (and removes it if it did not exist).
+    """
+    existed = osp.isdir(folder)
+    before = set(os.listdir(folder)) if existed else set()
+    try:
+        yield
+    except BaseException:
+        import shutil
+        if osp.isdir(folder):
+            for name in set(os.listdir(folder)) - before:
+                path = osp.join(folder, name)
+                if osp.isdir(path) and not osp.islink(path):
+                    shutil.rmtree(path, ignore_errors=True)
+                else:
+                    with contextlib.suppress(OSError):
+                        os.remove(path)
+            if not existed:
+                with contextlib.suppress(OSError):
+                    os.rmdir(folder)
+        raise
 
 
 def load_runner_config(config: str,
                        work_dir: Optional[str] = None,
                        cfg_options: Optional[dict] = None,
-                       launcher: str = 'none') -> Config:
+                       launcher: str = 'none') -> 'Config':
     """Read ``config``, apply ``--cfg-options`` and the work-dir priority.
 
     The work dir is the CLI's ``work_dir`` if given, else the config's
@@ -24,19 +174,20 @@ def load_runner_config(config: str,
         CLIError: a missing or unreadable config, options that do not
             merge, an invalid number (one-line ``error: <field>: <what>``).
     """
-    cfg = cli.load_config(config, cfg_options)
+    cfg = load_config(config, cfg_options)
     cfg.launcher = launcher
     if work_dir is not None:
         cfg.work_dir = work_dir
     elif cfg.get('work_dir', None) is None:
         cfg.work_dir = osp.join('./work_dirs',
                                 osp.splitext(osp.basename(config))[0])
-    cli.check_runner_numbers(cfg, config)
+    check_runner_numbers(cfg, config)
     return cfg
 
 
 def add_runner_args(parser: argparse.ArgumentParser) -> None:
     """``--cfg-options``, ``--launcher`` and ``--local-rank``, as mmseg's."""
+    from mmengine.config import DictAction
     parser.add_argument(
         '--cfg-options',
         nargs='+',
@@ -80,7 +231,7 @@ def _dataset_summary(dataset: dict) -> str:
     return text
 
 
-def format_run_summary(cfg: Config,
+def format_run_summary(cfg: 'Config',
                        splits: Sequence[str] = ('train', 'val', 'test'),
                        schedule: bool = True,
                        world_size: int = 1) -> str:
