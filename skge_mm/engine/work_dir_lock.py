@@ -6,8 +6,9 @@ second training in the same work dir stops with :class:`WorkDirLockedError`
 before it writes anything. The OS releases the lock when its process ends,
 however it ends, so a killed training never blocks the next one and there
 is no stale lock to take over (docs/reliability.md#checkpoints). The lock
-file itself stays in the work dir (removing it would let two processes lock
-two different files of the same name).
+file itself stays in the work dir after a release (removing it while others
+may have it open would let two processes lock two files of the same name);
+only a failed start in a new work dir removes it, while still holding it.
 
 The holder's pid, host and start time go to ``train.lock.info`` (written
 atomically, removed on release) only so that the refusal can name the
