@@ -17,7 +17,8 @@ from .datasets import carla_transfuser_dataset  # noqa: E402,F401
 from .datasets import synthetic_carla_dataset  # noqa: E402,F401
 from .datasets import transforms  # noqa: E402,F401
 from .engine import hooks, mgn, rng_state  # noqa: E402,F401
-from .engine.plain_checkpoint import register_numpy_safe_globals  # noqa: E402
+from .engine.safe_checkpoint_load import \
+    register_numpy_safe_globals  # noqa: E402
 from .evaluation.metrics import driving_metric  # noqa: E402,F401
 from .evaluation.metrics import driving_score  # noqa: E402,F401
 from .models import view_transforms  # noqa: E402,F401

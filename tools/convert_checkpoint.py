@@ -66,9 +66,9 @@ def convert(args: argparse.Namespace) -> List[str]:
     import torch
 
     from skge_mm.apis.driver_builder import build_driver
+    from skge_mm.engine.checkpoint_loading import read_checkpoint
     from skge_mm.models.utils import (authors_to_skge, skge_to_authors,
                                       unwrap_state_dict, zero_unused_skgeswin)
-    from skge_mm.utils.checkpoint_loading import read_checkpoint
     fmt = args.src_format or args.dst_format
     config = args.config or str(DEFAULT_CONFIGS[fmt])
     cli.check_output_file(args.dst, 'DST')

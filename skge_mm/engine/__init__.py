@@ -11,7 +11,7 @@ __getattr__, __all__ = lazy_exports(__name__, {
         'ExactResumeHook', 'PlainCheckpointHook'],
     '.mgn': [
         'MGNBalancer'],
-    '.plain_checkpoint': [
+    '.safe_checkpoint_load': [
         'UnsafeCheckpointError', 'from_plain', 'safe_torch_load', 'to_plain'],
     '.rng_state': [
         'capture_rng_state', 'restore_rng_state', 'seed_worker'],

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple, Union
 
+from skge_mm.utils.errors import ExpectedError
 from ...structures.infractions import LAYOUT_1_0, LAYOUT_2_X, infractions
 
 SCORE_KEYS = ('score_route', 'score_penalty', 'score_composed')
@@ -28,7 +29,7 @@ MAX_NESTING = 64
 MAX_COUNT = 2**53
 
 
-class LeaderboardFormatError(ValueError):
+class LeaderboardFormatError(ExpectedError, ValueError):
     """A result file (or record) that does not follow the leaderboard layout.
 
     Args:
@@ -39,7 +40,7 @@ class LeaderboardFormatError(ValueError):
 
     def __init__(self, source: str, field: str, problem: str) -> None:
         self.source, self.field, self.problem = source, field, problem
-        super().__init__(f'{source}: field `{field}`: {problem}')
+        super().__init__(source, f'field `{field}`: {problem}')
 
 
 @dataclass(frozen=True)
