@@ -18,7 +18,6 @@ from typing import List, Optional
 from mmengine.logging import print_log
 
 from skge_mm.utils import cli
-from skge_mm.visualization.driving_panel import save_png
 from skge_mm.visualization.training_curves import (collect_curves,
                                                    default_groups,
                                                    find_scalars_file,
@@ -74,6 +73,7 @@ def main(argv: Optional[List[str]] = None) -> str:
     run = osp.basename(osp.dirname(osp.dirname(osp.abspath(path))))
     image = plot_curves(curves, groups, title=f'{args.work_dir} ({run})')
     with cli.atomic_output(out) as tmp:
+        from skge_mm.visualization.driving_panel import save_png
         save_png(image, tmp)
     print_log(f'curves of {path} written to {out}', logger='current')
     return out

@@ -12,11 +12,6 @@ status 2, before any work and without leaving an output file.
 import json
 import os.path as osp
 
-from mmengine.registry import RUNNERS
-from mmengine.runner import Runner
-
-from skge_mm.engine.checkpoint_loading import (load_checkpoint_strict,
-                                               read_checkpoint)
 from skge_mm.utils import cli
 from skge_mm.utils.runner_config import (add_runner_args, format_run_summary,
                                          load_runner_config, parse_runner_args)
@@ -57,6 +52,11 @@ def main(argv=None):
     if missing:
         raise cli.CLIError(args.config, f"no {', '.join(missing)}: nothing "
                            'to test')
+    from mmengine.registry import RUNNERS
+    from mmengine.runner import Runner
+
+    from skge_mm.engine.checkpoint_loading import (load_checkpoint_strict,
+                                                   read_checkpoint)
     read_checkpoint(args.checkpoint)  # missing / truncated / unsafe: now
     out = args.out or osp.join(cfg.work_dir, 'test_metrics.json')
     cli.check_output_file(out, '--out')

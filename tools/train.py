@@ -16,11 +16,7 @@ import os.path as osp
 
 from mmengine.config import Config
 from mmengine.logging import print_log
-from mmengine.registry import RUNNERS
-from mmengine.runner import Runner
 
-from skge_mm.engine.resume_discovery import find_resume_checkpoint
-from skge_mm.engine.work_dir_lock import WorkDirLock, takes_work_dir_lock
 from skge_mm.utils import cli
 from skge_mm.utils.runner_config import (add_runner_args, format_run_summary,
                                          load_runner_config, parse_runner_args)
@@ -81,6 +77,7 @@ def choose_resume_checkpoint(cfg: Config) -> list:
     if out_dir:
         out_dir = osp.join(out_dir, osp.basename(
             osp.normpath(cfg.work_dir)))
+    from skge_mm.engine.resume_discovery import find_resume_checkpoint
     choice = find_resume_checkpoint(cfg.work_dir, out_dir)
     if choice.path is not None:
         cfg.load_from = choice.path
@@ -91,6 +88,10 @@ def choose_resume_checkpoint(cfg: Config) -> list:
 def main(argv=None):
     """Train as the command line (or ``argv``) says; returns the Runner."""
     args = parse_args(argv)
+    from mmengine.registry import RUNNERS
+    from mmengine.runner import Runner
+
+    from skge_mm.engine.work_dir_lock import WorkDirLock, takes_work_dir_lock
     cfg = load_runner_config(args.config, args.work_dir, args.cfg_options,
                              args.launcher)
     if args.amp:

@@ -13,10 +13,7 @@ from typing import List, Optional
 
 import numpy as np
 from mmengine.config import Config
-from mmengine.registry import init_default_scope
-from mmseg.registry import DATASETS
 
-import skge_mm.registration  # noqa: F401  (registers the datasets)
 from skge_mm.utils import cli
 
 
@@ -26,6 +23,9 @@ def split_waypoints(dataset_cfg: dict) -> np.ndarray:
     Raises:
         CLIError: the split has no samples.
     """
+    from mmseg.registry import DATASETS
+
+    import skge_mm.registration  # noqa: F401  (registers the datasets)
     dataset = DATASETS.build(dict(dataset_cfg, pipeline=[]))
     if len(dataset) == 0:
         raise cli.CLIError(str(dataset_cfg.get('data_root', 'dataset')),
@@ -52,6 +52,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument('--split', choices=['val', 'test'], default='val')
     args = parser.parse_args(argv)
     cfg = cli.load_config(args.config)
+    from mmengine.registry import init_default_scope
     init_default_scope(cfg.get('default_scope', 'mmseg'))
     datasets = {split: _split_dataset(cfg, split, args.config)
                 for split in ('train', args.split)}
