@@ -23,11 +23,11 @@ import skge_mm.utils.atomic_write as writer
 from skge_mm.engine.resume_discovery import (ResumeError,
                                              find_resume_checkpoint,
                                              read_last_checkpoint)
-from skge_mm.engine.safe_checkpoint_load import safe_torch_load
 from skge_mm.engine.work_dir_lock import (INFO_FILE, LOCK_FILE, WorkDirLock,
                                           WorkDirLockedError,
                                           takes_work_dir_lock)
 from skge_mm.utils.atomic_write import atomic_write
+from skge_mm.utils.safe_checkpoint_load import safe_torch_load
 
 REPO = Path(__file__).resolve().parents[1]
 TOY = str(REPO / 'configs/demo/toy_waypoints.py')

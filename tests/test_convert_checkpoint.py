@@ -25,10 +25,10 @@ from mmseg.registry import MODELS
 from torch import nn
 
 from skge_mm.agents.sensor_input import bgra_depth_to_metres
+from skge_mm.apis.checkpoint_loading import load_checkpoint_strict
 from skge_mm.datasets.carla_io import decode_depth, write_png
 from skge_mm.datasets.transforms import LoadCarlaDepth
 from skge_mm.engine import safe_torch_load
-from skge_mm.engine.checkpoint_loading import load_checkpoint_strict
 from skge_mm.models.utils import (CheckpointConversionError, authors_to_skge,
                                   skge_to_authors, unwrap_state_dict)
 

@@ -26,9 +26,9 @@ from skge_mm.apis import (AFTER_SDC, INPUT_NAMES, ON_ONNX_SDC, OUTPUT_NAMES,
                           check_parity, driving_frames, export_driver,
                           export_onnx, format_parity, frame_indices,
                           heads_on_sdc, resolve_exporter, written_opset)
+from skge_mm.apis.checkpoint_loading import (CheckpointLoadError,
+                                             load_checkpoint_strict)
 from skge_mm.apis.parity import DiscreteDiff, seg_argmax_flips, tensor_diff
-from skge_mm.engine.checkpoint_loading import (CheckpointLoadError,
-                                               load_checkpoint_strict)
 from skge_mm.testing.driving_inputs import (SKY_DEPTH_M,
                                             synthetic_driving_inputs)
 

@@ -328,8 +328,8 @@ def test_strict_loading_hints(tmp_path):
     """Swin weights of the other library point at tools/convert_swin.py."""
     from mmseg.registry import MODELS
 
-    from skge_mm.engine.checkpoint_loading import (CheckpointLoadError,
-                                                   load_checkpoint_strict)
+    from skge_mm.apis.checkpoint_loading import (CheckpointLoadError,
+                                                 load_checkpoint_strict)
     small = dict(embed_dims=32, depths=(2, 2, 2, 2), num_heads=(1, 2, 4, 8),
                  img_size=64, drop_path_rate=0.)
     timm = MODELS.build(dict(type='SKGESwin', impl='timm', **small))

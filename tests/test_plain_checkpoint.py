@@ -9,7 +9,7 @@ from mmengine.logging import HistoryBuffer
 
 from skge_mm.engine import (UnsafeCheckpointError, from_plain, safe_torch_load,
                             to_plain)
-from skge_mm.engine.safe_checkpoint_load import load_from_local
+from skge_mm.utils.safe_checkpoint_load import load_from_local
 
 
 class _CreatesFile:
@@ -83,7 +83,7 @@ def test_missing_file_is_a_clear_error(tmp_path):
 
 
 def test_truncated_or_garbage_file_is_corrupt_not_unsafe(tmp_path):
-    from skge_mm.engine.safe_checkpoint_load import CorruptCheckpointError
+    from skge_mm.utils.safe_checkpoint_load import CorruptCheckpointError
     good = tmp_path / 'good.pth'
     torch.save({'state_dict': {'w': torch.ones(100)}}, good)
     data = good.read_bytes()

@@ -65,8 +65,8 @@ def convert(args: argparse.Namespace) -> List[str]:
     """Run the conversion; returns the summary lines."""
     import torch
 
+    from skge_mm.apis.checkpoint_loading import read_checkpoint
     from skge_mm.apis.driver_builder import build_driver
-    from skge_mm.engine.checkpoint_loading import read_checkpoint
     from skge_mm.models.utils import (authors_to_skge, skge_to_authors,
                                       unwrap_state_dict, zero_unused_skgeswin)
     fmt = args.src_format or args.dst_format

@@ -47,7 +47,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     import torch
 
     import skge_mm.models.utils as model_utils
-    from skge_mm.engine.checkpoint_loading import read_checkpoint
+    from skge_mm.apis.checkpoint_loading import read_checkpoint
     src = read_checkpoint(args.src)  # missing / truncated / unsafe / no dict
     try:
         out = getattr(model_utils, _CONVERTERS[args.to])(src)

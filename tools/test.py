@@ -55,8 +55,8 @@ def main(argv=None):
     from mmengine.registry import RUNNERS
     from mmengine.runner import Runner
 
-    from skge_mm.engine.checkpoint_loading import (load_checkpoint_strict,
-                                                   read_checkpoint)
+    from skge_mm.apis.checkpoint_loading import (load_checkpoint_strict,
+                                                 read_checkpoint)
     read_checkpoint(args.checkpoint)  # missing / truncated / unsafe: now
     out = args.out or osp.join(cfg.work_dir, 'test_metrics.json')
     cli.check_output_file(out, '--out')

@@ -51,8 +51,8 @@ def main(argv: Optional[List[str]] = None) -> List[str]:
     from mmseg.registry import DATASETS
     from tqdm import tqdm
 
+    from skge_mm.apis.checkpoint_loading import read_checkpoint
     from skge_mm.apis.driver_builder import build_driver
-    from skge_mm.engine.checkpoint_loading import read_checkpoint
     from skge_mm.visualization import (panel_file_name, prediction_panel,
                                        save_png)
     cfg = cli.load_config(args.config, args.cfg_options)

@@ -116,7 +116,7 @@ def build_driver(config: str, checkpoint: Optional[str] = None,
     import torch
     from mmseg.registry import MODELS
 
-    from skge_mm.engine.checkpoint_loading import load_checkpoint_strict
+    from skge_mm.apis.checkpoint_loading import load_checkpoint_strict
     model_cfg = load_model_config(config, window_size, cfg_options)
     if seed is not None:
         torch.manual_seed(seed)

@@ -3,7 +3,7 @@ from typing import Optional
 
 from mmengine.logging import print_log
 
-from skge_mm.engine.checkpoint_loading import CheckpointLoadError
+from skge_mm.apis.checkpoint_loading import CheckpointLoadError
 from skge_mm.testing.driving_inputs import synthetic_driving_inputs
 from skge_mm.utils import cli
 from .driver_builder import DriverConfigError, build_driver
@@ -37,7 +37,7 @@ def build_export_driver(config: str, checkpoint: Optional[str],
             unreadable config, no ``model``, a model that cannot be built
             or has no tensor mode (:class:`ExportInputError`).
         CheckpointLoadError: a missing, unsafe or mismatched checkpoint
-            (``skge_mm.engine.checkpoint_loading.load_checkpoint_strict``:
+            (``skge_mm.apis.checkpoint_loading.load_checkpoint_strict``:
             the first few missing, unexpected and wrongly shaped keys).
     """
     cfg = cli.load_config(config, cfg_options)

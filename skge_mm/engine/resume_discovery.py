@@ -19,9 +19,9 @@ from typing import List, Optional, Tuple
 
 from skge_mm.utils.atomic_write import atomic_write
 from skge_mm.utils.errors import ExpectedError
-from .safe_checkpoint_load import (CorruptCheckpointError,
-                                   UnsafeCheckpointError, first_line,
-                                   safe_torch_load)
+from skge_mm.utils.safe_checkpoint_load import (CorruptCheckpointError,
+                                                UnsafeCheckpointError,
+                                                first_line, safe_torch_load)
 
 #: name of the marker mmengine's CheckpointHook keeps in the work dir
 LAST_CHECKPOINT = 'last_checkpoint'

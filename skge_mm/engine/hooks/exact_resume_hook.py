@@ -14,11 +14,11 @@ from mmengine.runner import EpochBasedTrainLoop
 from mmseg.registry import HOOKS
 from torch.utils.data import BatchSampler, DataLoader
 
-from ..mgn import MGNBalancer
+from skge_mm.models.losses.mgn import MGNBalancer
+from skge_mm.utils.safe_checkpoint_load import from_plain, to_plain
 from ..rng_state import (SkipFirstSampler, capture_rng_state, derive_seed,
                          epoch_generator, restore_rng_state, sampler_state,
                          seed_worker)
-from ..safe_checkpoint_load import from_plain, to_plain
 from .nonfinite_guard_hook import NonFiniteGuardHook
 
 #: top-level checkpoint key of the state this hook saves

@@ -2,7 +2,7 @@
 from mmengine.hooks import Hook
 from mmseg.registry import HOOKS
 
-from ..safe_checkpoint_load import from_plain, to_plain
+from skge_mm.utils.safe_checkpoint_load import from_plain, to_plain
 
 
 @HOOKS.register_module()
@@ -10,7 +10,7 @@ class PlainCheckpointHook(Hook):
     """Store checkpoints as plain data and rebuild runtime objects on load.
 
     Before a checkpoint is written, every entry is converted by
-    :func:`~skge_mm.engine.safe_checkpoint_load.to_plain` (message-hub
+    :func:`~skge_mm.utils.safe_checkpoint_load.to_plain` (message-hub
     ``HistoryBuffer`` objects become tagged dicts, numpy scalars become
     numbers); after one is read, the buffers are rebuilt, so ``resume=True``
     restores the same message hub, optimizer and scheduler state. It is in

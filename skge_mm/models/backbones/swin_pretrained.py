@@ -17,7 +17,7 @@ from timm.layers import resize_rel_pos_bias_table
 from timm.models import adapt_input_conv
 from torch import nn
 
-from skge_mm.engine import safe_torch_load
+from skge_mm.utils.safe_checkpoint_load import safe_torch_load
 from ..utils.pretrained_download import (load_timm_state_dict,
                                          load_url_state_dict)
 from ..utils.swin_convert import (find_swin_roots, swin_mmseg_to_timm,

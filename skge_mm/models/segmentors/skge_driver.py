@@ -6,9 +6,9 @@ from mmengine.model import BaseModel
 from mmseg.registry import MODELS
 from torch import Tensor, nn
 
-from skge_mm.engine.mgn import MGNBalancer
 from skge_mm.structures import (DrivingDataSample, has_driving_gt,
                                 stack_driving_targets)
+from ..losses.mgn import MGNBalancer
 from .driving_encoder import DrivingEncoder
 
 #: task order of the losses and of the ``task_weights`` buffer (x13's order)

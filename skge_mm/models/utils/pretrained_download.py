@@ -19,7 +19,7 @@ from urllib.parse import urlparse
 
 import torch
 
-from skge_mm.engine import UnsafeCheckpointError
+from skge_mm.utils.safe_checkpoint_load import UnsafeCheckpointError
 
 
 class PretrainedUnavailableError(OSError):

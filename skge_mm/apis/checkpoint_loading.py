@@ -13,7 +13,7 @@ mostly random model.
 
 Example::
 
-    from skge_mm.engine.checkpoint_loading import load_checkpoint_strict
+    from skge_mm.apis.checkpoint_loading import load_checkpoint_strict
     checkpoint = load_checkpoint_strict(model, 'work_dirs/x13/epoch_6.pth')
 """
 import os
@@ -24,8 +24,9 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 from torch import Tensor, nn
 
 from skge_mm.utils.errors import ExpectedError
-from .safe_checkpoint_load import (CorruptCheckpointError,
-                                   UnsafeCheckpointError, safe_torch_load)
+from skge_mm.utils.safe_checkpoint_load import (CorruptCheckpointError,
+                                                UnsafeCheckpointError,
+                                                safe_torch_load)
 
 #: keys of each kind named in a mismatch message
 SHOWN_KEYS = 3
