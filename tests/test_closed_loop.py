@@ -418,6 +418,27 @@ def test_record_writes_a_video_and_a_top_down_png(tmp_path):
     assert video.stat().st_size > 1000 and png.stat().st_size > 1000
 
 
+def test_record_names_stay_inside_the_record_folder(tmp_path, monkeypatch):
+    """A route id that climbs folders (``/../../../../escaped``) names
+    its video and PNG inside OUT/record, made file-name safe."""
+    import functools
+    import os
+    spec = _straight_spec()
+    spec.route_id = '/../../../../escaped'
+    out = tmp_path / 'a' / 'b' / 'out'  # 4 levels up would be tmp_path/a
+    settings = RunSettings('r.xml', [spec], agent='brake', out_dir=str(out),
+                           record=True, progress=False)
+    monkeypatch.setattr(R, 'run_route',
+                        functools.partial(R.run_route, max_ticks=4))
+    R._run_task(settings, 0, 0)
+    written = sorted(os.path.relpath(os.path.join(root, name), tmp_path)
+                     for root, _, names in os.walk(tmp_path)
+                     for name in names)
+    assert written == [
+        f'a/b/out/record/seed0_RouteScenario_-..-..-..-..-escaped_rep0{end}'
+        for end in ('.mp4', '_topdown.png')]
+
+
 def test_summary_rates_are_per_km_driven(tmp_path):
     """Per km driven, pooled over a run's routes: Σ n / Σ RC/100 · L/1000;
     a run that drove nothing has no rate (None, 'n/a' in the table)."""
@@ -544,10 +565,10 @@ def test_recorded_waypoints_are_drawn_where_the_sdc_has_them():
 
     import torch
 
-    from skge_mm.evaluation.closed_loop.recording import RouteRecorder
+    from skge_mm.visualization.drive_frames import draw_waypoints
     img = np.zeros((128, 128, 3), np.uint8)
     pred = SimpleNamespace(pred_waypoints=torch.tensor([[0.0, -32.0]]))
-    RouteRecorder._draw_waypoints(img, pred, 256, 64.0)
+    draw_waypoints(img, pred.pred_waypoints, 256, 64.0)
     rows, cols = np.nonzero(img[..., 0])
     assert abs(rows.mean() - 64) < 1.5 and abs(cols.mean() - 64) < 1.5
 

@@ -1,5 +1,6 @@
-"""Per-tick drive recordings (skge_mm/agents/drive_recorder.py) and their
-video (tools/render_drive.py).
+"""Per-tick drive recordings (skge_mm/agents/drive_recorder.py, read by
+skge_mm/visualization/drive_reading.py) and their video
+(skge_mm/visualization/drive_video.py, tools/render_drive.py).
 
 The agent drives frames of the shared sample route (as in
 tests/test_agent_e2e.py) with the stand-in model; the seg / SDC BEV panels
@@ -15,14 +16,17 @@ import numpy as np
 import pytest
 import torch
 
-from skge_mm.agents import SKGEAgent, drive_recorder
+from skge_mm.agents import SKGEAgent
 from skge_mm.agents.agent_settings import AgentSettings
-from skge_mm.agents.drive_recorder import (DriveRecorder, iter_ticks,
-                                           read_drive, read_tick, render_drive,
-                                           tick_files)
+from skge_mm.agents.drive_recorder import DriveRecorder
 from skge_mm.agents.sensor_input import X13_SENSOR_IDS
 from skge_mm.models.view_transforms import SDCBEV
 from skge_mm.structures import NUM_SEG_CLASSES, DrivingDataSample
+from skge_mm.visualization import drive_video
+from skge_mm.visualization.drive_reading import (DriveFormatError, iter_ticks,
+                                                 read_drive, read_tick,
+                                                 tick_files)
+from skge_mm.visualization.drive_video import render_drive
 from skge_mm.visualization.seg_colors import PALETTE, colorize_bev
 
 pytest.importorskip('test_agent_e2e')
@@ -230,16 +234,17 @@ def _record_seg_drive(tmp_path, ticks=6, stop_at=None):
 
 
 def test_render_composes_the_closed_loop_frame(tmp_path, monkeypatch):
-    """The frames are RouteRecorder's: camera | seg | BEV (+ waypoints)."""
+    """The frames are the closed loop's (visualization.drive_frames):
+    camera | seg | BEV (+ waypoints)."""
     folder, grids = _record_seg_drive(tmp_path)
     frames = []
 
-    class Capture(drive_recorder._FrameSink):
+    class Capture(drive_video.VideoSink):
         def write(self, img):
             frames.append(img.copy())
             super().write(img)
 
-    monkeypatch.setattr(drive_recorder, '_FrameSink', Capture)
+    monkeypatch.setattr(drive_video, 'VideoSink', Capture)
     out = tmp_path / 'drive.mp4'
     info = render_drive(folder, str(out), every=2)
     assert info['frames'] == 3 and info['fps'] == pytest.approx(10.0)
@@ -269,7 +274,7 @@ def test_render_gif_with_an_emergency_stop(tmp_path):
     assert info['frames'] == 4 and info['first_step'] == 1
     with Image.open(out) as gif:
         assert gif.n_frames == 4 and gif.size == (260, 30)
-    with pytest.raises(drive_recorder.DriveFormatError, match='no recorded'):
+    with pytest.raises(DriveFormatError, match='no recorded'):
         render_drive(folder, str(tmp_path / 'x.gif'), start=50)
 
 

@@ -19,8 +19,6 @@ import os.path as osp
 import sys
 from typing import List, Optional
 
-from skge_mm.agents.drive_recorder import (DriveFormatError, list_drives,
-                                           render_drive)
 from skge_mm.utils import cli
 
 FORMATS = ('.mp4', '.gif')
@@ -48,6 +46,8 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
 @cli.tool_main(return_code=True)
 def main(argv: Optional[List[str]] = None) -> int:
     args = parse_args(argv)
+    from skge_mm.visualization.drive_reading import list_drives
+    from skge_mm.visualization.drive_video import render_drive
     cli.check_input_dir(args.save_path, 'recording folder')
     if osp.splitext(args.out)[1].lower() not in FORMATS:
         raise cli.CLIError('--out', f'{args.out!r}: expected a .mp4 or .gif '
@@ -62,13 +62,9 @@ def main(argv: Optional[List[str]] = None) -> int:
                            f'{", ..." if len(drives) > 5 else ""}): pass one '
                            'of them')
     out = cli.check_output_file(args.out, '--out')
-    try:
-        with cli.atomic_output(out) as tmp:
-            info = render_drive(drives[0], tmp, every=args.every,
-                                start=args.start, end=args.end,
-                                scale=args.scale)
-    except DriveFormatError as err:
-        raise cli.CLIError(err.source, err.what) from None
+    with cli.atomic_output(out) as tmp:  # a DriveFormatError: one line
+        info = render_drive(drives[0], tmp, every=args.every,
+                            start=args.start, end=args.end, scale=args.scale)
     width, height = info['size']
     print(f"{out}: {info['frames']} frames, {info['fps']:g} frames/s, "
           f"{width}x{height}, steps {info['first_step']}.."

@@ -1,5 +1,4 @@
 """Panels of model predictions: the SDC grid rebuilt, the picture, its name."""
-import re
 from typing import Optional
 
 import numpy as np
@@ -8,6 +7,7 @@ from mmengine.model import is_model_wrapper
 from torch import Tensor, nn
 
 from skge_mm.structures import DrivingDataSample
+from skge_mm.utils.path_names import safe_name
 from .driving_panel import draw_driving_panel
 
 
@@ -80,14 +80,10 @@ def prediction_panel(model: nn.Module, sample: DrivingDataSample,
                               bev_coverage=coverage)
 
 
-def _safe_name(text) -> str:
-    """File-name-safe version of a metainfo value."""
-    return re.sub(r'[^A-Za-z0-9_.-]+', '-', str(text)).strip('-') or 'x'
-
-
 def panel_file_name(index: int, sample: DrivingDataSample) -> str:
     """``<index>_<route>_<frame>.png``, e.g. ``00003_routes_town05-a_41.png``
-    (characters other than letters, digits, ``_.-`` become ``-``)."""
+    (characters other than letters, digits, ``_.-`` become ``-``;
+    :func:`~skge_mm.utils.path_names.safe_name`)."""
     meta = sample.metainfo
-    return (f'{index:05d}_{_safe_name(meta.get("route", ""))}_'
-            f'{_safe_name(meta.get("frame", ""))}.png')
+    return (f'{index:05d}_{safe_name(meta.get("route", ""), "x")}_'
+            f'{safe_name(meta.get("frame", ""), "x")}.png')

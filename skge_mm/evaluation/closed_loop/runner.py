@@ -32,6 +32,7 @@ from ...datasets.synthetic.geometry import Polyline
 from ...datasets.synthetic.gnss import world_to_gnss
 from ...datasets.synthetic.world import SyntheticWorld
 from ...structures.infractions import short_name
+from ...utils.path_names import safe_name
 from . import statistics as S
 from .criteria import RouteCriteria, route_timeout  # noqa: F401
 from .routes import RouteSpec, dense_route
@@ -284,7 +285,7 @@ def _run_task(settings: RunSettings, seed: int, index: int) -> Dict:
     if settings.record:
         from .recording import RouteRecorder
         stem = osp.join(settings.out_dir, 'record',
-                        f'seed{seed}_{spec.name}_rep{rep}')
+                        safe_name(f'seed{seed}_{spec.name}_rep{rep}'))
         recorder = RouteRecorder(stem)
     result = run_route(spec, index, _factory(settings), seed, rep,
                        recorder=recorder, progress=settings.progress)
