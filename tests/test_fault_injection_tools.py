@@ -348,9 +348,9 @@ def test_strict_loading_hints(tmp_path):
 def test_unwritable_output_is_found_before_the_work(tmp_path, capsys,
                                                     monkeypatch):
     """tools/test.py checks --out before it builds the Runner."""
+    from mmengine.runner import Runner
     built = []
-    module = _tool('test')
-    monkeypatch.setattr(module.Runner, 'from_cfg',
+    monkeypatch.setattr(Runner, 'from_cfg',
                         classmethod(lambda cls, cfg: built.append(cfg)))
     good = tmp_path / 'good.pth'
     torch.save({'state_dict': {}, 'meta': {}}, good)
