@@ -23,11 +23,13 @@ from mmseg.registry import DATASETS, MODELS
 from skge_mm.apis import (AFTER_SDC, INPUT_NAMES, ON_ONNX_SDC, OUTPUT_NAMES,
                           SEG_ARGMAX, DriverTensorModule, ExportFailedError,
                           ExportReport, ParityReport, build_export_driver,
-                          check_parity, driving_frames, export_driver,
-                          export_onnx, format_parity, frame_indices,
-                          heads_on_sdc, resolve_exporter, written_opset)
+                          check_parity, export_onnx, format_parity,
+                          frame_indices, heads_on_sdc, resolve_exporter,
+                          written_opset)
 from skge_mm.apis.checkpoint_loading import (CheckpointLoadError,
                                              load_checkpoint_strict)
+from skge_mm.apis.driving_frames import driving_frames
+from skge_mm.apis.export_driver import export_driver
 from skge_mm.apis.parity import DiscreteDiff, seg_argmax_flips, tensor_diff
 from skge_mm.testing.driving_inputs import (SKY_DEPTH_M,
                                             synthetic_driving_inputs)

@@ -34,12 +34,11 @@ __getattr__, __all__ = lazy_exports(__name__, {
         'tensor_diff'],
     '.driver_tensor_module': [
         'BINARY_OUTPUTS', 'INPUT_NAMES', 'OUTPUT_NAMES', 'DriverTensorModule'],
-    '.driving_frames': ['DrivingFrames', 'driving_frames', 'frame_indices'],
+    '.driving_frames': ['DrivingFrames', 'frame_indices'],
     '.export_settings': [
         'DEFAULT_FRAMES', 'DEFAULT_OPSET', 'EXPORTERS', 'PARITY_SPLITS'],
     '.errors': ['ExportInputError'],
-    '.export_driver': ['NO_CHECKPOINT', 'build_export_driver',
-                       'export_driver'],
+    '.export_driver': ['NO_CHECKPOINT', 'build_export_driver'],
     '.onnx_export': [
         'ExportFailedError', 'export_onnx', 'partial_path',
         'resolve_exporter', 'written_opset'],

@@ -27,6 +27,12 @@ def lazy_exports(package: str, modules: Dict[str, Sequence[str]]
     """
     where = {name: module for module, names in modules.items()
              for name in names}
+    # a submodule, once imported, is an attribute of its package and hides
+    # a lazy name spelled like it: such a name is imported from its module
+    clash = sorted(set(where) & {m.rsplit('.', 1)[-1] for m in modules})
+    if clash:
+        raise ValueError(f'{package}: lazy names {clash} are also module '
+                         'names; import them from their modules')
 
     def __getattr__(name: str):
         if name not in where:

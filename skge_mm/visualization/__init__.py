@@ -23,7 +23,7 @@ __getattr__, __all__ = lazy_exports(__name__, {
     '.optional_tensorboard': [
         'OptionalTensorboardVisBackend'],
     '.prediction_panel': [
-        'panel_file_name', 'prediction_bev', 'prediction_panel', 'sdc_of'],
+        'panel_file_name', 'prediction_bev', 'sdc_of'],
     '.seg_colors': [
         'colorize_bev', 'colorize_scores', 'colorize_tags'],
     '.training_curves': [
