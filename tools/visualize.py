@@ -53,9 +53,9 @@ def main(argv: Optional[List[str]] = None) -> List[str]:
 
     from skge_mm.apis.checkpoint_loading import read_checkpoint
     from skge_mm.apis.driver_builder import build_driver
+    from skge_mm.visualization.driving_panel import save_png
     from skge_mm.visualization.prediction_panel import (panel_file_name,
-                                                        prediction_panel,
-                                                        save_png)
+                                                        prediction_panel)
     cfg = cli.load_config(args.config, args.cfg_options)
     loader = cfg.get(f'{args.split}_dataloader')
     if not loader or 'dataset' not in loader:
