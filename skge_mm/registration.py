@@ -19,10 +19,7 @@ from .datasets import transforms  # noqa: E402,F401
 from .engine import hooks, rng_state  # noqa: E402,F401
 from .evaluation.metrics import driving_metric  # noqa: E402,F401
 from .evaluation.metrics import driving_score  # noqa: E402,F401
-from .models import view_transforms  # noqa: E402,F401
-from .models import (backbones, data_preprocessors, heads,  # noqa: E402,F401
-                     losses, necks, segmentors)
-from .models import utils as model_utils  # noqa: E402,F401
+from .models import registration as model_registration  # noqa: E402,F401
 from .testing import toy_driving  # noqa: E402,F401
 from .utils.safe_checkpoint_load import \
     register_numpy_safe_globals  # noqa: E402

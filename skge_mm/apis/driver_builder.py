@@ -68,7 +68,7 @@ def load_model_config(config: str, window_size: Optional[int] = None,
     """
     from mmengine.registry import init_default_scope
 
-    import skge_mm.registration  # noqa: F401  (registers the components)
+    import skge_mm.models.registration  # noqa: F401  (registers MODELS)
     cfg = cli.load_config(config, cfg_options)
     if 'model' not in cfg:
         raise DriverConfigError(f'{config}: model', 'not in the config')

@@ -2,6 +2,6 @@
 the data preprocessor and the ``SKGEDriver`` segmentor.
 
 Importing the package imports none of them (so that a tool's ``--help``
-stays fast); :mod:`skge_mm.registration` imports the subpackages, which
-register their classes.
+stays fast); :mod:`skge_mm.models.registration` imports the subpackages,
+which register their classes.
 """
