@@ -7,17 +7,11 @@ config loading of ``runner_config``), ``env_check`` and
 ``mmcv_ext_fallback``. Importing this package loads none of them; the names
 below are loaded on first use.
 """
-from importlib import import_module
+from .lazy_exports import lazy_exports
 
-#: name -> module that defines it
-_LAZY = dict(check_mmcv_version='env_check',
-             MMCVOpUnavailable='mmcv_ext_fallback',
-             install_mmcv_ext_standin='mmcv_ext_fallback',
-             is_standin_installed='mmcv_ext_fallback')
-__all__ = sorted(_LAZY)
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        return getattr(import_module(f'.{_LAZY[name]}', __name__), name)
-    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+__getattr__, __all__ = lazy_exports(__name__, {
+    '.env_check': ['check_mmcv_version'],
+    '.mmcv_ext_fallback': [
+        'MMCVOpUnavailable', 'install_mmcv_ext_standin',
+        'is_standin_installed'],
+})
