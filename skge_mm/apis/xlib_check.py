@@ -4,15 +4,14 @@ The measurement behind ``tools/check_xlib.py``; see
 docs/cross_library.md#numeric-agreement (the rule) and
 docs/cross_library.md#window-7 (why window 7 fails at 256).
 """
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Dict, List, Optional, Tuple
 
 import torch
 from torch import Tensor, nn
 
 from skge_mm.apis.driver_builder import build_driver
-from skge_mm.apis.parity import (DiscreteDiff, TensorDiff, diff_table,
-                                 discrete_diff, judged_failures,
+from skge_mm.apis.parity import (ParityReport, diff_table, discrete_diff,
                                  seg_argmax_flips, tensor_diff)
 from skge_mm.models.utils import swin_mmseg_to_timm, swin_timm_to_mmseg
 from skge_mm.testing.driving_inputs import (SKY_DEPTH_M,
@@ -75,28 +74,27 @@ def swin_backbones(model: nn.Module) -> Dict[str, nn.Module]:
             if type(module).__name__ == 'SKGESwin'}
 
 
-@dataclass
-class XlibReport:
-    """Result of :func:`compare_xlib` (see there); ``to_dict`` for JSON."""
+@dataclass(kw_only=True)
+class XlibReport(ParityReport):
+    """Result of :func:`compare_xlib` (see there): a
+    :class:`~skge_mm.apis.parity.ParityReport` of driver B (converted
+    weights, other Swin impl) against driver A, with the pair's settings;
+    ``to_dict`` for JSON."""
 
     config_a: str
     config_b: str
     impl_a: str
     impl_b: str
     windows: Dict[str, int]
-    atol: float
     rtol: float
     seed: int
     tie_margin: float
     tie_pixels: int
-    continuous: List[TensorDiff] = field(default_factory=list)
-    discrete: List[DiscreteDiff] = field(default_factory=list)
-    passed: bool = False
     diagnosis: str = ''
 
     def to_dict(self) -> Dict:
-        """Plain dict (JSON-ready)."""
-        return asdict(self)
+        """Plain dict (JSON-ready), ``passed`` included."""
+        return dict(asdict(self), passed=self.passed)
 
 
 def stage_grids(swin: nn.Module) -> List[int]:
@@ -306,7 +304,8 @@ def compare_xlib(config_a: str,
         impl_a=next(iter(swins.values())).impl,
         impl_b=next(iter(swin_backbones(model_b).values())).impl,
         windows={n: s.window_size for n, s in swins.items()}, atol=atol,
-        rtol=rtol, seed=seed, tie_margin=tie_margin, tie_pixels=tie_pixels)
+        rtol=rtol, seed=seed, tie_margin=tie_margin, tie_pixels=tie_pixels,
+        inputs=f'{batch_size} synthetic driving input(s), seed {seed}')
     # a neck passes some stage maps through unchanged: listed once
     stage_ids = {id(t) for n in swins for t in rec_a.outputs.get(n, ())}
     for name, feats_a in rec_a.outputs.items():
@@ -323,7 +322,6 @@ def compare_xlib(config_a: str,
     report.discrete = [
         seg_argmax_flips(out_a['seg'], out_b['seg'], SEG_ARGMAX),
         discrete_diff('sdc grid', out_a['sdc'], out_b['sdc'])]
-    report.passed = not judged_failures(report.continuous)
     report.diagnosis = diagnose(report, swins)
     return report
 
