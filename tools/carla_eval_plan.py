@@ -25,6 +25,7 @@ import os
 import sys
 from typing import Dict, List, Mapping, Optional
 
+from skge_mm.agents.control_fusion import DEFAULT_FUSION_MODE, FUSION_MODES
 from skge_mm.carla_eval.presets import AGENT_GENERATION, PRESETS
 from skge_mm.utils import cli
 
@@ -126,8 +127,8 @@ def parse_args(argv: Optional[List[str]] = None,
     p.add_argument('--save-path', default=env.get('SAVE_PATH') or None,
                    help='per-tick drive recordings (env SAVE_PATH)')
     p.add_argument('--control-option', default=None,
-                   help='fusion mode (one_of, both_must, pid_only, '
-                   'mlp_only)')
+                   help=f"fusion mode ({', '.join(FUSION_MODES)}; default "
+                   f'{DEFAULT_FUSION_MODE})')
     p.add_argument('--device', default=None, help='torch device of the '
                    'model')
     p.add_argument('--set', type=_setting, action='append', default=[],

@@ -28,7 +28,7 @@ import os.path as osp
 import sys
 from typing import List, Optional
 
-from skge_mm.agents.control_fusion import FUSION_MODES
+from skge_mm.agents.control_fusion import DEFAULT_FUSION_MODE, FUSION_MODES
 from skge_mm.apis.backend_names import INFERENCE_BACKENDS
 from skge_mm.evaluation.closed_loop.agents import AGENT_NAMES
 from skge_mm.utils import cli
@@ -69,10 +69,10 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
                         help='the .onnx file of tools/export_onnx.py for '
                         '--backend onnx (same checkpoint)')
     parser.add_argument('--control-option', choices=FUSION_MODES,
-                        default='one_of',
+                        default=DEFAULT_FUSION_MODE,
                         help='how the model agent fuses its PID and MLP '
                         'controls (docs/evaluation.md#driving-agent); '
-                        'default one_of')
+                        f'default {DEFAULT_FUSION_MODE}')
     parser.add_argument('--no-progress', action='store_true')
     return parser.parse_args(argv)
 

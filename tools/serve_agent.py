@@ -25,6 +25,7 @@ import threading
 from dataclasses import fields
 from typing import Any, Dict, List, Optional
 
+from skge_mm.agents.control_fusion import DEFAULT_FUSION_MODE
 from skge_mm.utils import cli
 
 #: default TCP port (the thin agent's default too)
@@ -66,8 +67,8 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
                         help='cpu, cuda or cuda:N (default: cuda when '
                         'available)')
     parser.add_argument('--control-option', default=None,
-                        help='fusion mode (default one_of; see '
-                        'docs/evaluation.md#driving-agent)')
+                        help=f'fusion mode (default {DEFAULT_FUSION_MODE}; '
+                        'see docs/evaluation.md#driving-agent)')
     parser.add_argument('--set', nargs='+', default=[], metavar='KEY=VALUE',
                         help='other agent settings, e.g. max_throttle=0.5')
     parser.add_argument('--seed', type=int, default=0,

@@ -8,7 +8,7 @@ from typing import Optional, Tuple
 from mmengine.config import Config
 
 from skge_mm.apis.backend_names import INFERENCE_BACKENDS
-from .control_fusion import FUSION_MODES, X13_LWS
+from .control_fusion import DEFAULT_FUSION_MODE, FUSION_MODES, X13_LWS
 
 #: environment variable x13's agent reads the fusion mode from
 CONTROL_OPTION_ENV = 'CONTROL_OPTION'
@@ -47,7 +47,7 @@ class AgentSettings:
 
     config: str
     checkpoint: Optional[str] = None
-    control_option: str = 'one_of'
+    control_option: str = DEFAULT_FUSION_MODE
     lws: Tuple[float, ...] = field(default=X13_LWS)
     min_act_thrt: float = 0.2
     max_throttle: float = 0.75

@@ -7,8 +7,10 @@ from typing import Any, Dict, Sequence, Tuple
 
 import numpy as np
 
-#: fusion modes (x13's ``CONTROL_OPTION``); ``one_of`` is the paper's own
+#: fusion modes (x13's ``CONTROL_OPTION``)
 FUSION_MODES = ('one_of', 'both_must', 'pid_only', 'mlp_only')
+#: the fusion mode when none is chosen: the paper's own
+DEFAULT_FUSION_MODE = 'one_of'
 #: x13's converged MGN weights [wp, steer, throttle, brake] (its config lws)
 X13_LWS = (0.999884128570556, 1.00005769729614, 0.999974191188812,
            1.00002384185791)
@@ -105,9 +107,9 @@ class ControlFusion:
         max_throttle: throttle ceiling (0.75).
     """
 
-    def __init__(self, mode: str = 'one_of', lws: Sequence[float] = X13_LWS,
-                 min_act_thrt: float = 0.2, max_throttle: float = 0.75
-                 ) -> None:
+    def __init__(self, mode: str = DEFAULT_FUSION_MODE,
+                 lws: Sequence[float] = X13_LWS, min_act_thrt: float = 0.2,
+                 max_throttle: float = 0.75) -> None:
         if mode not in FUSION_MODES:
             raise ValueError(f'ControlFusion: mode {mode!r} is not one of '
                              f'{FUSION_MODES}')

@@ -15,6 +15,7 @@ from typing import Callable, Dict, List, Optional
 
 import numpy as np
 
+from ...agents.control_fusion import DEFAULT_FUSION_MODE
 from ...agents.leaderboard_base import AutonomousAgent, Track
 from ...agents.vehicle_control import make_vehicle_control
 from ...datasets.route_planner import gps_to_metres
@@ -129,7 +130,8 @@ _MODELS: Dict = {}
 
 
 def build_model_agent(config: str, checkpoint: Optional[str],
-                      device: str = 'cpu', control_option: str = 'one_of',
+                      device: str = 'cpu',
+                      control_option: str = DEFAULT_FUSION_MODE,
                       backend: str = 'eager',
                       onnx_path: Optional[str] = None):
     """An :class:`SKGEAgent` for ``config`` / ``checkpoint`` (None: random
@@ -157,7 +159,7 @@ def build_model_agent(config: str, checkpoint: Optional[str],
 def build_agent(name: str, config: Optional[str] = None,
                 checkpoint: Optional[str] = None, device: str = 'cpu',
                 backend: str = 'eager', onnx_path: Optional[str] = None,
-                control_option: str = 'one_of'):
+                control_option: str = DEFAULT_FUSION_MODE):
     """A fresh agent by name (one per route, as the leaderboard does)."""
     if name == 'expert':
         return ExpertAgent()

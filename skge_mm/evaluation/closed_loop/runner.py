@@ -27,6 +27,7 @@ import numpy as np
 from mmengine.logging import print_log
 from tqdm import tqdm
 
+from ...agents.control_fusion import DEFAULT_FUSION_MODE
 from ...datasets.route_planner import RoadOption
 from ...datasets.synthetic.geometry import Polyline
 from ...datasets.synthetic.gnss import world_to_gnss
@@ -255,7 +256,7 @@ class RunSettings:
     device: str = 'cpu'
     backend: str = 'eager'
     onnx_path: Optional[str] = None
-    control_option: str = 'one_of'
+    control_option: str = DEFAULT_FUSION_MODE
     seeds: Sequence[int] = (0, )
     repetitions: int = 1
     out_dir: str = 'work_dirs/closed_loop'
