@@ -16,6 +16,7 @@ import os.path as osp
 import sys
 from typing import Dict, List, Optional, Tuple
 
+from skge_mm.apis.backend_names import INFERENCE_BACKENDS
 from skge_mm.utils import cli
 
 MODEL_DOC = """\
@@ -191,6 +192,7 @@ def _add_agent(parser: argparse.ArgumentParser) -> None:
     # checked against INFERENCE_BACKENDS after parsing: listing them here
     # would import torch for --help
     parser.add_argument('--backends', nargs='+', default=['eager'],
+                        choices=INFERENCE_BACKENDS,
                         metavar='BACKEND', help='backends to measure, in '
                         'this order (docs/carla.md#inference-backends; '
                         'default: eager)')
@@ -275,12 +277,6 @@ def run_model(args: argparse.Namespace) -> int:
 
 def run_agent(args: argparse.Namespace) -> int:
     """``agent``: :func:`skge_mm.benchmarking.agent_tick.benchmark_agent`."""
-    from skge_mm.apis.inference_backends import INFERENCE_BACKENDS
-    for name in args.backends:
-        if name not in INFERENCE_BACKENDS:
-            raise cli.CLIError('--backends', f'invalid choice: {name!r} '
-                               '(choose from '
-                               f"{', '.join(map(repr, INFERENCE_BACKENDS))})")
     cli.check_input_file(args.config, 'config file')
     checkpoint = cli.checkpoint_or_none(args.checkpoint)
     if args.onnx is not None:
