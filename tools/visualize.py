@@ -69,7 +69,7 @@ def main(argv: Optional[List[str]] = None) -> List[str]:
         f'vis_{args.split}')
     cli.check_output_dir(out_dir, '--out')
     model = build_driver(args.config, args.checkpoint, args.device,
-                         cfg_options=args.cfg_options)
+                         cfg=cfg)
     with cli.building(args.config):
         dataset = DATASETS.build(loader['dataset'])
 

@@ -53,13 +53,16 @@ def set_swin_window(node: Any, window_size: int) -> int:
 
 
 def load_model_config(config: str, window_size: Optional[int] = None,
-                      cfg_options: Optional[dict] = None) -> Dict:
+                      cfg_options: Optional[dict] = None,
+                      cfg: Any = None) -> Dict:
     """The ``model`` dict of a config file, the registries ready.
 
     Args:
         config: mmengine config file with a ``model`` dict.
         window_size: if given, the window of every ``SKGESwin`` in it.
         cfg_options: ``--cfg-options`` merged into the config first.
+        cfg: the config already read from ``config`` (``cfg_options``
+            merged), so that a caller that needs it too reads it once.
 
     Raises:
         CLIError: no such or an unreadable config, no ``model``, or
@@ -69,7 +72,8 @@ def load_model_config(config: str, window_size: Optional[int] = None,
     from mmengine.registry import init_default_scope
 
     import skge_mm.models.registration  # noqa: F401  (registers MODELS)
-    cfg = cli.load_config(config, cfg_options)
+    if cfg is None:
+        cfg = cli.load_config(config, cfg_options)
     if 'model' not in cfg:
         raise DriverConfigError(f'{config}: model', 'not in the config')
     init_default_scope(cfg.get('default_scope', 'mmseg'))
@@ -85,6 +89,7 @@ def build_driver(config: str, checkpoint: Optional[str] = None,
                  device: Optional[str] = None, *,
                  window_size: Optional[int] = None,
                  cfg_options: Optional[dict] = None,
+                 cfg: Any = None,
                  seed: Optional[int] = None,
                  tensor_mode: bool = False,
                  quiet: bool = False):
@@ -102,6 +107,7 @@ def build_driver(config: str, checkpoint: Optional[str] = None,
         device: torch device, default :func:`default_device`.
         window_size: Swin window override (:func:`set_swin_window`).
         cfg_options: ``--cfg-options`` merged into the config.
+        cfg: the config already read (see :func:`load_model_config`).
         seed: ``torch.manual_seed(seed)`` before building, so that random
             initial weights are reproducible.
         tensor_mode: refuse a model without ``forward_tensors`` (an
@@ -117,7 +123,7 @@ def build_driver(config: str, checkpoint: Optional[str] = None,
     from mmseg.registry import MODELS
 
     from skge_mm.apis.checkpoint_loading import load_checkpoint_strict
-    model_cfg = load_model_config(config, window_size, cfg_options)
+    model_cfg = load_model_config(config, window_size, cfg_options, cfg)
     if seed is not None:
         torch.manual_seed(seed)
     with cli.building(config):

@@ -43,7 +43,7 @@ def build_export_driver(config: str, checkpoint: Optional[str],
     cfg = cli.load_config(config, cfg_options)
     try:
         driver = build_driver(config, checkpoint, 'cpu',
-                              cfg_options=cfg_options,
+                              cfg=cfg,
                               seed=seed if checkpoint is None else None,
                               tensor_mode=True, quiet=True)
     except DriverConfigError as err:
