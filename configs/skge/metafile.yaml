@@ -5,7 +5,7 @@
 # on the real data, as the *_transfuser configs do. Weights: the authors'
 # released checkpoint, in their format (Weights_Format says how to convert
 # it); only entries with a public checkpoint have one. Kept in step with the
-# configs by tests/test_configs.py.
+# configs by tests/configs/test_configs.py.
 Collections:
 - Name: SKGE-Swin
   Paper:
