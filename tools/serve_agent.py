@@ -124,8 +124,9 @@ def build_server(args: argparse.Namespace):
     """
     import torch
 
-    from skge_mm.agents.agent_server import AgentServer, SKGEAgentFactory
+    from skge_mm.agents.agent_server import AgentServer
     from skge_mm.agents.agent_settings import AgentSettings
+    from skge_mm.agents.served_agents import SKGEAgentFactory
     values = agent_values(args)
     try:
         settings = AgentSettings(**values)

@@ -17,6 +17,9 @@ Per request:
   emergency flag.
 - ``destroy``: the route is over; the agent is dropped, the model kept.
 
+What it serves is a factory of agents (:mod:`skge_mm.agents.served_agents`:
+the SKGEAgent on a model built once, or the model-free ``NullAgent``).
+
 Nothing a client sends stops the server: a malformed frame is answered
 with an ``error`` (and the connection closed when the stream is out of
 step), an exception of the agent is answered with an ``error`` and
@@ -33,13 +36,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 
 from mmengine.logging import print_log
 
-from skge_mm.agents.agent_settings import AgentSettings
-from skge_mm.agents.leaderboard_base import Track
 from skge_mm.agents.remote import remote_protocol as wire
-from skge_mm.agents.sensor_input import x13_sensor_rig
-from skge_mm.agents.skge_agent import SKGEAgent
-from skge_mm.agents.vehicle_control import PlainVehicleControl
-from skge_mm.apis.driver_builder import build_driver
 from skge_mm.datasets.route_planner import RoadOption
 
 WARNING, ERROR = 30, 40
@@ -55,100 +52,6 @@ class HandshakeRefused(ValueError):
 
 class RequestError(ValueError):
     """A well-framed request with a missing or malformed field."""
-
-
-class ServedSKGEAgent(SKGEAgent):
-    """An :class:`SKGEAgent` set up from settings and a model in memory.
-
-    The leaderboard's ``AutonomousAgent.__init__`` calls ``setup``; here
-    it calls :meth:`SKGEAgent.configure` with the given settings and model
-    instead of reading a file, so every route (session) gets a fresh agent
-    (route planner, PID windows, counters) without rebuilding the model.
-
-    Args:
-        settings: the agent's settings.
-        model: the built driving model (None: built from ``settings``).
-    """
-
-    def __init__(self, settings: AgentSettings,
-                 model: Optional[Any] = None) -> None:
-        self._served = (settings, model)
-        super().__init__(settings.config)
-
-    def setup(self, path_to_conf_file: str) -> None:
-        """Configure from the settings and model given to the constructor."""
-        self.track = Track.SENSORS
-        self.configure(*self._served)
-
-
-class SKGEAgentFactory:
-    """Builds the model once; each call gives a fresh served agent.
-
-    Args:
-        settings: the agent's settings (config, checkpoint, device, ...).
-        model: an already built model (None: ``build_driver``).
-    """
-
-    def __init__(self, settings: AgentSettings,
-                 model: Optional[Any] = None) -> None:
-        self.settings = settings
-        self.model = model if model is not None else build_driver(
-            settings.config, settings.checkpoint, settings.device)
-        param = next(iter(self.model.parameters()), None)
-        #: what the server tells the thin agent in its hello reply
-        self.info = dict(
-            agent='SKGEAgent', model=type(self.model).__name__,
-            config=settings.config, checkpoint=settings.checkpoint,
-            device=str(param.device) if param is not None else 'cpu',
-            control_option=settings.control_option)
-
-    def __call__(self) -> SKGEAgent:
-        """A fresh agent on the shared model."""
-        return ServedSKGEAgent(self.settings, self.model)
-
-
-class NullAgent:
-    """Agent interface without a model (protocol timing, smoke tests).
-
-    Keeps x13's sensor rig, accepts the plan, answers every tick with
-    throttle 0 / brake 0 / steer 0 and a small ``control_metadata``.
-    """
-
-    def __init__(self) -> None:
-        self._global_plan = None
-        self._global_plan_world_coord = None
-        self.step = -1
-        self.control_metadata: Dict[str, Any] = {}
-
-    def sensors(self) -> List[dict]:
-        """x13's rig (what the thin agent sends by default)."""
-        return x13_sensor_rig()
-
-    def set_global_plan(self, global_plan_gps, global_plan_world_coord):
-        """Keep the plan."""
-        self._global_plan = list(global_plan_gps)
-        self._global_plan_world_coord = list(global_plan_world_coord)
-
-    def run_step(self, input_data: Dict[str, Any],
-                 timestamp: float) -> PlainVehicleControl:
-        """Zero controls; the metadata lists the arrays it received."""
-        self.step += 1
-        self.control_metadata = dict(
-            step=self.step, timestamp=timestamp, emergency_stop=False,
-            shapes={k: list(getattr(v[1], 'shape', ()))
-                    for k, v in input_data.items()})
-        return PlainVehicleControl()
-
-    def destroy(self) -> None:
-        """Nothing to release."""
-
-
-def null_agent_factory() -> NullAgent:
-    """Factory of :class:`NullAgent` (``info`` for the hello reply)."""
-    return NullAgent()
-
-
-null_agent_factory.info = dict(agent='NullAgent', model=None)
 
 
 # --------------------------------------------------------------------------
@@ -261,7 +164,8 @@ class AgentServer:
         factory: callable giving a fresh agent (``sensors``,
             ``set_global_plan``, ``run_step``, ``control_metadata``,
             ``destroy``); its optional ``info`` dict goes into the hello
-            reply. E.g. :class:`SKGEAgentFactory`.
+            reply. E.g. :class:`~skge_mm.agents.served_agents.
+            SKGEAgentFactory`.
         host: address to listen on (loopback by default: the protocol has
             no authentication).
         port: TCP port, 0 for a free one (see :attr:`port`).

@@ -15,7 +15,7 @@ backend), the start-up time (conversion, compilation, parity check) and the
 parity's largest difference, with the machine's load average over the
 timed ticks.
 
-The agent is the served one (:class:`~skge_mm.agents.agent_server.
+The agent is the served one (:class:`~skge_mm.agents.served_agents.
 ServedSKGEAgent`: settings and model given in memory, no config file); the
 times are taken around its public steps -- its construction (start-up),
 ``run_step`` (tick) and ``predict`` (model) -- by wrapping them, not by
@@ -34,7 +34,7 @@ from prettytable import PrettyTable
 
 from skge_mm.agents import (AgentSettings, SKGEAgent, startup_sample,
                             x13_sensor_rig)
-from skge_mm.agents.agent_server import ServedSKGEAgent
+from skge_mm.agents.served_agents import ServedSKGEAgent
 from skge_mm.apis.driver_builder import build_driver
 from skge_mm.apis.inference_backends import PARITY_ATOL, batch_of
 from .timing import device_name, summary_ms

@@ -4,7 +4,7 @@ Measures ``tools/benchmark.py remote`` (docs/carla.md#model-server): the
 thin agent (``skge_mm/agents/remote/remote_agent.py``) sends a tick of
 x13's sensors -- two BGRA cameras of the given size, GNSS, IMU, speed --
 to a model server whose agent does no model work
-(``skge_mm.agents.agent_server.NullAgent``), and the time from its
+(``skge_mm.agents.served_agents.NullAgent``), and the time from its
 ``run_step`` call to the returned control is taken over many ticks: the
 round trip of the protocol alone (encoding, both socket transfers, the
 server's decoding and reply). The thin agent runs in its own process,
@@ -122,7 +122,8 @@ def measure(python: str, port: int, size: Tuple[int, int], ticks: int,
 def serve_null(port_file: str) -> None:
     """The server process: a ``NullAgent`` server on a free port, its port
     written to ``port_file``; serves until terminated."""
-    from skge_mm.agents.agent_server import AgentServer, null_agent_factory
+    from skge_mm.agents.agent_server import AgentServer
+    from skge_mm.agents.served_agents import null_agent_factory
     server = AgentServer(null_agent_factory, quiet=True)
     atomic_write(port_file, str(server.port))
     server.serve_forever()
@@ -174,8 +175,8 @@ def benchmark_remote(sizes: Sequence[Tuple[int, int]] = ((400, 300), ),
         if server == 'process':
             child, port = start_server_process(tmp)
         else:
-            from skge_mm.agents.agent_server import (AgentServer,
-                                                     null_agent_factory)
+            from skge_mm.agents.agent_server import AgentServer
+            from skge_mm.agents.served_agents import null_agent_factory
             in_thread = AgentServer(null_agent_factory, quiet=True).start()
             port = in_thread.port
         try:

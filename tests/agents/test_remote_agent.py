@@ -27,11 +27,12 @@ import torch
 
 import skge_mm.agents.agent_server as agent_server
 from skge_mm.agents import SKGEAgent, load_agent_settings, x13_sensor_rig
-from skge_mm.agents.agent_server import (AgentServer, NullAgent,
-                                         SKGEAgentFactory, null_agent_factory)
+from skge_mm.agents.agent_server import AgentServer
 from skge_mm.agents.remote import remote_agent
 from skge_mm.agents.remote import remote_protocol as wire
 from skge_mm.agents.remote.remote_agent import HandshakeError, RemoteAgent
+from skge_mm.agents.served_agents import (NullAgent, SKGEAgentFactory,
+                                          null_agent_factory)
 
 REPO = Path(__file__).resolve().parents[2]
 REMOTE_DIR = REPO / 'skge_mm' / 'agents' / 'remote'
