@@ -153,6 +153,10 @@ class InferenceBackend:
         """What runs, for the log."""
         return self.name
 
+    def parity_hint(self) -> str:
+        """What to do when the start-up parity check refuses it."""
+        return "use backend 'eager'"
+
 
 class EagerBackend(InferenceBackend):
     """The model's own predict mode, exactly as the agent ran it before."""
@@ -247,6 +251,11 @@ class OnnxBackend(InferenceBackend):
         """What runs, for the log."""
         return f'onnx ({self.path}, ONNX Runtime CPU)'
 
+    def parity_hint(self) -> str:
+        """What to do when the parity check refuses it."""
+        return (f'was onnx_path {self.path} exported from this checkpoint '
+                'and config (tools/export_onnx.py)?')
+
 
 def compare_outputs(backend: str, reference: Dict[str, Tensor],
                     candidate: Dict[str, Tensor], atol: float,
@@ -303,8 +312,39 @@ def _check_tensor_mode(model: nn.Module, name: str) -> None:
             "'eager'")
 
 
-def _onnx_backend(model: nn.Module, onnx_path: Optional[str],
-                  inputs: Dict[str, Tensor]) -> OnnxBackend:
+#: the backends checked against eager, by name: ``setup(model, inputs,
+#: onnx_path)`` checks what the backend needs (one line naming the agent
+#: setting) and returns a function that makes it, called once eager's
+#: reference outputs are taken ('compile' converts the model in place)
+CHECKED_BACKENDS: Dict[str, Callable] = {}
+
+
+def register_backend(name: str) -> Callable[[Callable], Callable]:
+    """Register ``setup`` as the checked backend ``name`` (its name goes
+    into :data:`~skge_mm.apis.backend_names.INFERENCE_BACKENDS` too)."""
+
+    def add(setup: Callable) -> Callable:
+        CHECKED_BACKENDS[name] = setup
+        return setup
+
+    return add
+
+
+@register_backend('compile')
+def _compile_setup(model: nn.Module, inputs: Dict[str, Tensor],
+                   onnx_path: Optional[str]) -> Callable[[], InferenceBackend]:
+    """torch.compile needs a C++ compiler."""
+    if cxx_compiler() is None:
+        raise InferenceBackendError(
+            _setting('backend'), "'compile' needs a C++ compiler for "
+            f'torch.compile (none of $CXX, {", ".join(CXX_COMPILERS)} on '
+            "the PATH); install one (e.g. g++) or use backend 'eager'")
+    return lambda: CompiledBackend(model)
+
+
+@register_backend('onnx')
+def _onnx_setup(model: nn.Module, inputs: Dict[str, Tensor],
+                onnx_path: Optional[str]) -> Callable[[], InferenceBackend]:
     """The ONNX backend on ``onnx_path``, after checking that the file
     exists, ONNX Runtime loads it and its inputs are the model's at the
     shapes of ``inputs``."""
@@ -342,7 +382,8 @@ def _onnx_backend(model: nn.Module, onnx_path: Optional[str],
                 _setting('onnx_path'), f'{onnx_path}: input {name!r} is '
                 f'{list(graph[name])}, the agent feeds {want} (export with '
                 'the batch size 1 and the crop size of the agent)')
-    return OnnxBackend(model, onnx_path, session, names)
+    backend = OnnxBackend(model, onnx_path, session, names)
+    return lambda: backend
 
 
 def build_inference_backend(name: str, model: nn.Module,
@@ -389,18 +430,11 @@ def build_inference_backend(name: str, model: nn.Module,
         raise ValueError(f'build_inference_backend: backend {name!r} needs '
                          'example_batch for its parity check')
     inputs = example_batch['inputs']
-    if name == 'onnx':
-        backend: InferenceBackend = _onnx_backend(model, onnx_path, inputs)
-    elif cxx_compiler() is None:
-        raise InferenceBackendError(
-            _setting('backend'), "'compile' needs a C++ compiler for "
-            f'torch.compile (none of $CXX, {", ".join(CXX_COMPILERS)} on '
-            "the PATH); install one (e.g. g++) or use backend 'eager'")
+    make = CHECKED_BACKENDS[name](model, inputs, onnx_path)
     with torch.no_grad():  # before 'compile' converts the model
         reference = {k: v.detach().clone()
                      for k, v in model(inputs, mode='tensor').items()}
-    if name == 'compile':
-        backend = CompiledBackend(model)
+    backend = make()
     try:
         with torch.no_grad():
             candidate = backend.tensors(inputs)
@@ -414,13 +448,10 @@ def build_inference_backend(name: str, model: nn.Module,
             lambda sdc: model.outputs_from_sdc(inputs, sdc), inputs_name)
     backend.parity = parity
     if not parity.passed:
-        hint = (f'was onnx_path {onnx_path} exported from this checkpoint '
-                'and config (tools/export_onnx.py)?' if name == 'onnx' else
-                "use backend 'eager'")
         raise BackendParityError(
             _setting('backend'), f'{name!r} refused: its outputs '
             f'{parity.failed} differ from eager PyTorch by more than atol '
-            f'{atol:g} ({parity.summary()}); {hint} '
+            f'{atol:g} ({parity.summary()}); {backend.parity_hint()} '
             '(docs/carla.md#inference-backends)', parity)
     backend.startup_s = time.perf_counter() - start
     return backend

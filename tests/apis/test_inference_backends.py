@@ -448,3 +448,10 @@ def test_benchmark_tool_reports_every_backend(tiny_config, capsys):
         assert isinstance(r['emergency_stops'], int)
     assert report['load_during']['max'] >= report['load_during']['mean']
     assert 'tick ms' in out.err and 'load average' in out.err
+
+
+def test_every_named_backend_is_registered():
+    """The torch-free names (for --help and the settings check) are the
+    registry's: eager, then each backend checked against it."""
+    from skge_mm.apis.backend_names import INFERENCE_BACKENDS
+    assert INFERENCE_BACKENDS == ('eager', ) + tuple(ib.CHECKED_BACKENDS)
