@@ -20,6 +20,8 @@ import skge_mm.agents.skge_agent as agent_module
 from skge_mm.agents import RoadOption, SKGEAgent
 from skge_mm.datasets.route_planner import GPS_SCALE
 
+pytestmark = pytest.mark.fault
+
 NAN, INF = math.nan, math.inf
 #: the stand-in's good output: waypoints ahead and to the right
 GOOD = dict(waypoints=[[0.5, -2.0], [1.0, -4.0], [1.5, -6.0]], steer=0.1,

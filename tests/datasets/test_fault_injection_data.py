@@ -23,6 +23,8 @@ from skge_mm.datasets.carla_io import read_lidar, read_measurements
 from skge_mm.datasets.route_index import RouteIndexer
 from skge_mm.datasets.synthetic import make_synthetic_dataset
 
+pytestmark = pytest.mark.fault
+
 INF = math.inf
 
 # name: (frame, JSON keys to set, strict reason, strict field, lenient count)

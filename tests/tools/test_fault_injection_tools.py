@@ -17,6 +17,8 @@ import pytest
 import torch
 from mmengine.visualization import Visualizer
 
+pytestmark = pytest.mark.fault
+
 REPO = Path(__file__).resolve().parents[2]
 TOY = str(REPO / 'configs/demo/toy_waypoints.py')
 _TOOLS = {}
