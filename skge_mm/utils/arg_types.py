@@ -51,3 +51,9 @@ def fraction(text: str) -> float:
     """argparse type: a number in [0, 1]."""
     return _number(text, float, lambda v: 0.0 <= v <= 1.0,
                    'a number in [0, 1]')
+
+
+def tcp_port(text: str) -> int:
+    """argparse type: a TCP port, 0 (any free one) to 65535."""
+    return _number(text, int, lambda v: 0 <= v <= 65535,
+                   'a TCP port 0..65535')

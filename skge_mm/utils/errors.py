@@ -51,9 +51,14 @@ class CLIKeyError(CLIError, KeyError):
     __str__ = Exception.__str__  # not KeyError's quoted repr
 
 
-def one_line(text) -> str:
-    """``text`` with every run of whitespace (newlines too) as one space."""
-    return ' '.join(str(text).split())
+def one_line(text, limit=None) -> str:
+    """``text`` with every run of whitespace (newlines too) as one space;
+    with ``limit`` (an int), at most that many characters: a longer text is
+    cut and ends in ``...`` (for messages that may quote a peer's data)."""
+    text = ' '.join(str(text).split())
+    if limit is not None and len(text) > limit:
+        return text[:max(limit - 3, 0)] + '...'
+    return text
 
 
 def first_sentence(err: BaseException, limit: int = 200) -> str:
