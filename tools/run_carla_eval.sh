@@ -11,6 +11,8 @@
 # --agent remote (default): CARLA 0.9.10.1 + TransFuser's leaderboard 1.0 in
 #   Python 3.7 run skge_mm/agents/remote/remote_agent.py, which drives through
 #   tools/serve_agent.py (started here, in skge-mm's Python, one per server).
+#   Each run gets a fresh random session token, written (mode 600) into the
+#   thin agent's JSON, which its model server reads too (--token-file).
 # --agent native: CARLA 0.9.15/0.9.16 + leaderboard 2.x run
 #   skge_mm/agents/leaderboard2_agent.py in skge-mm's Python.
 # --servers N: the route file is split into N files, one leaderboard per
@@ -37,7 +39,7 @@ PLAN_TOOL="${HERE}/carla_eval_plan.py"
 for arg in "$@"; do
     case "$arg" in
         -h|--help)
-            sed -n '2,30p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+            sed -n '2,32p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
             exit 0 ;;
         --dry-run)
             exec "$SKGE_PYTHON" "$PLAN_TOOL" plan "$@" ;;

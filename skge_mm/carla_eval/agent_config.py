@@ -2,11 +2,15 @@
 
 The agent settings JSON (``AgentSettings`` fields, checked through
 ``load_agent_settings`` before it is written) and, for ``--agent remote``,
-the thin remote agent's JSON (where its model server listens).
+the thin remote agent's JSON (where its model server listens, and the
+run's session token; only its owner may read it, see
+:func:`write_private`).
 """
+import contextlib
 import json
+import os
 import os.path as osp
-from typing import Dict, Optional
+from typing import Dict, Iterator, Optional
 
 from skge_mm.utils.atomic_write import atomic_write
 from .errors import CarlaRunError
@@ -14,6 +18,25 @@ from .errors import CarlaRunError
 
 def _write_json(path: str, values: Dict) -> str:
     atomic_write(path, json.dumps(values, indent=2, sort_keys=True) + '\n')
+    return path
+
+
+@contextlib.contextmanager
+def _owner_only() -> Iterator[None]:
+    """Files (and folders) created meanwhile get mode 600 (700): the
+    process's umask is 077 (single-threaded callers: it is per process)."""
+    old = os.umask(0o077)
+    try:
+        yield
+    finally:
+        os.umask(old)
+
+
+def write_private(path: str, text: str) -> str:
+    """Write ``text`` atomically to a file only its owner may read or
+    write (mode 600 from the start: it holds a secret)."""
+    with _owner_only():
+        atomic_write(path, text)
     return path
 
 
@@ -58,11 +81,16 @@ def write_agent_json(path: str, values: Dict) -> str:
     return _write_json(path, values)
 
 
-def write_remote_json(path: str, host: str, port: int,
-                      timeout_s: float) -> str:
-    """The remote agent's config: where its model server listens."""
-    data = dict(host=host, port=int(port), timeout_s=float(timeout_s))
-    return _write_json(path, data)
+def write_remote_json(path: str, host: str, port: int, timeout_s: float,
+                      token: Optional[str] = None) -> str:
+    """The remote agent's config (mode 600): where its model server
+    listens and the session token (None: a fresh random one), which the
+    server reads from this file too (``serve_agent.py --token-file``)."""
+    from skge_mm.agents.remote.remote_session import check_token, new_token
+    data = dict(host=host, port=int(port), timeout_s=float(timeout_s),
+                token=new_token() if token is None else check_token(token))
+    return write_private(path, json.dumps(data, indent=2, sort_keys=True)
+                         + '\n')
 
 
 def settings_of(path: str) -> Dict:
@@ -74,4 +102,4 @@ def settings_of(path: str) -> Dict:
 
 
 __all__ = ['agent_settings', 'check_agent_settings', 'write_agent_json',
-           'write_remote_json', 'settings_of']
+           'write_remote_json', 'write_private', 'settings_of']

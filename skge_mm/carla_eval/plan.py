@@ -137,7 +137,8 @@ class RunPlan:
 
     def serve_command(self, part: Part) -> Optional[List[str]]:
         """The model server of a part (``remote`` only): its agent
-        settings as ``tools/serve_agent.py`` options."""
+        settings as ``tools/serve_agent.py`` options; its session token is
+        the one in the part's remote agent config (``--token-file``)."""
         if self.agent != 'remote':
             return None
         env = [f'CUDA_VISIBLE_DEVICES={part.gpu}'] \
@@ -147,7 +148,8 @@ class RunPlan:
                                            'serve_agent.py'),
                 self.config, self.checkpoint or 'none',
                 '--host', self.serve_host, '--port', str(part.serve_port),
-                '--port-file', self.serve_ready_file(part)]
+                '--port-file', self.serve_ready_file(part),
+                '--token-file', part.agent_config]
         extra = settings_of(part.settings_json)
         for key, flag in (('device', '--device'),
                           ('control_option', '--control-option')):

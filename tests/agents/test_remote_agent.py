@@ -30,6 +30,7 @@ from skge_mm.agents import SKGEAgent, load_agent_settings, x13_sensor_rig
 from skge_mm.agents.agent_server import AgentServer
 from skge_mm.agents.remote import remote_agent
 from skge_mm.agents.remote import remote_protocol as wire
+from skge_mm.agents.remote import remote_session
 from skge_mm.agents.remote.remote_agent import HandshakeError, RemoteAgent
 from skge_mm.agents.served_agents import (NullAgent, SKGEAgentFactory,
                                           null_agent_factory)
@@ -263,13 +264,13 @@ def test_agent_file_loads_without_skge_mm_torch_or_carla(tmp_path):
 
 def test_default_rig_is_x13s_and_rig_differences():
     assert remote_agent.x13_sensor_rig() == x13_sensor_rig()
-    assert wire.rig_differences(remote_agent.x13_sensor_rig(),
-                                x13_sensor_rig()) == []
+    assert remote_session.rig_differences(remote_agent.x13_sensor_rig(),
+                                          x13_sensor_rig()) == []
     wide = x13_sensor_rig()
     wide[0]['width'] = 800
     del wide[4]
     wide.append(dict(id='lidar', type='sensor.lidar.ray_cast'))
-    problems = wire.rig_differences(wide, x13_sensor_rig())
+    problems = remote_session.rig_differences(wide, x13_sensor_rig())
     assert problems == [
         "sensor 'speed': the server expects it, the agent does not send it",
         "sensor 'lidar': the agent sends it, the server does not expect it",
@@ -288,6 +289,11 @@ def test_remote_config_file_errors(tmp_path):
              ({'timeout_s': 0}, 'field timeout_s: expected a number > 0'),
              ({'backoff_s': float('nan')}, 'field backoff_s'),
              ({'sensors': [{'id': 'rgb'}]}, 'field sensors'),
+             ({'token': 'short'}, 'field token: expected 16 to 256'),
+             ({'token': 'x' * 32, 'token_file': 't'},
+              'fields token and token_file: give one of them'),
+             ({'token_file': 'missing.token'},
+              'field token_file: .*missing.token: No such file'),
              ([1], 'expected a JSON object')]
     for values, message in cases:
         path = tmp_path / 'c.json'
@@ -795,8 +801,8 @@ def _hello(**fields) -> bytes:
 def test_server_refuses_another_protocol_version(null_server):
     reply, = _ask(null_server.port, _hello(protocol=99))
     assert reply.kind == 'error' and reply.data['handshake'] is True
-    assert 'protocol version 99 from the agent, this server speaks 1' in \
-        reply.data['message']
+    assert ('protocol version 99 from the agent, this server speaks '
+            f'{wire.PROTOCOL_VERSION}') in reply.data['message']
     replies = _ask(null_server.port,
                    _frame('run_step', dict(seq=1, timestamp=0.0,
                                            sensors={})), _hello(session=''))
@@ -855,7 +861,8 @@ def fake_reply(run_step_reply: Callable[[int], bytes],
 
 def test_agent_refuses_a_server_of_another_version_or_rig(tmp_path):
     for hello, message in [
-            (dict(protocol=2), 'speaks protocol version 2, this agent 1'),
+            (dict(protocol=99), 'speaks protocol version 99, this agent '
+             f'{wire.PROTOCOL_VERSION}'),
             (dict(sensors=x13_sensor_rig()[:4]),
              "sensor 'speed': the agent sends it, the server does not")]:
         fake = FakeServer(fake_reply(lambda seq: b'', hello))
@@ -1014,17 +1021,20 @@ def test_serve_agent_serves_one_route_and_exits(carla_sample_root, tmp_path,
     cfg = stand_in_config(tmp_path)
     port_file = tmp_path / 'port'
     result = []
+    token_file = tmp_path / 'serve.token'  # written by the server (600)
     thread = threading.Thread(target=lambda: result.append(serve_agent.main(
         [cfg, 'none', '--port', '0', '--port-file', str(port_file),
          '--device', 'cpu', '--exit-after-sessions', '1',
+         '--token-file', str(token_file),
          '--set', 'max_throttle=0.5', '--control-option', 'pid_only'])))
     thread.start()
     for _ in range(600):
         if port_file.exists() or not thread.is_alive():
             break
         time.sleep(0.05)
-    agent = RemoteAgent(write_remote_config(tmp_path,
-                                            int(port_file.read_text())))
+    assert token_file.stat().st_mode & 0o777 == 0o600
+    agent = RemoteAgent(write_remote_config(
+        tmp_path, int(port_file.read_text()), token_file='serve.token'))
     ticks = sample_ticks(carla_sample_root, FRAMES[:2], False)
     rows = drive(agent, e2e().command_plan(e2e()._measurements(
         carla_sample_root, FRAMES[0])), ticks)
@@ -1035,6 +1045,8 @@ def test_serve_agent_serves_one_route_and_exits(carla_sample_root, tmp_path,
     assert json.loads(rows[0][-1])['mode'] == 'pid_only'
     out = capsys.readouterr().out
     assert 'serve_agent: listening on 127.0.0.1:' in out
+    assert f'session token in {token_file}' in out
+    assert token_file.read_text().strip() not in out
     assert 'stopped after 1 session(s), 2 tick(s)' in out
 
 

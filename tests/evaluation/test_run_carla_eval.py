@@ -151,11 +151,16 @@ def test_dry_run_prints_the_exact_leaderboard_command(
     assert _command(out, 'serve_agent.py') == [
         sys.executable, f'{REPO}/tools/serve_agent.py', installs['config'],
         installs['checkpoint'], '--host', '127.0.0.1', '--port', '8765',
-        '--port-file', f'{out_dir}/logs/serve_0.port']
+        '--port-file', f'{out_dir}/logs/serve_0.port',
+        '--token-file', f'{out_dir}/remote.json']
     assert _command(out, 'eval_leaderboard.py')[-1] == \
         f'{out_dir}/results.json'
     remote = json.loads((out_dir / 'remote.json').read_text())
+    token = remote.pop('token')  # the run's secret, only the owner reads
     assert remote == dict(host='127.0.0.1', port=8765, timeout_s=10.0)
+    assert re.fullmatch('[0-9a-f]{64}', token)
+    assert (out_dir / 'remote.json').stat().st_mode & 0o777 == 0o600
+    assert token not in out  # the commands name the file, not the secret
     settings = load_agent_settings(str(out_dir / 'agent.json'))
     assert (settings.config, settings.checkpoint) == \
         (installs['config'], installs['checkpoint'])

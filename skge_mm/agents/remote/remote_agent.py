@@ -10,9 +10,10 @@ controls as a ``carla.VehicleControl``.
 
 Run it with ``leaderboard_evaluator.py
 --agent=skge_mm/agents/remote/remote_agent.py --agent-config=<json>``,
-the JSON holding ``host``, ``port``, ``timeout_s`` (see
-:data:`DEFAULTS`). The leaderboard imports this file by its path as a
-top-level module, so it imports its sibling ``remote_protocol`` either
+the JSON holding ``host``, ``port``, ``timeout_s`` and the server's
+session ``token`` (or a ``token_file``; see :data:`DEFAULTS`). The
+leaderboard imports this file by its path as a top-level module, so it
+imports its siblings ``remote_protocol`` and ``remote_session`` either
 way.
 
 Fail-safe: no server, a refused or broken connection, no reply within
@@ -35,11 +36,13 @@ from enum import Enum
 
 try:  # imported as part of skge_mm
     from . import remote_protocol as wire
+    from . import remote_session
 except ImportError:  # the leaderboard imports this file as a top module
     _HERE = os.path.dirname(os.path.abspath(__file__))
     if _HERE not in sys.path:
         sys.path.insert(0, _HERE)
     import remote_protocol as wire
+    import remote_session
 
 try:
     import carla
@@ -98,6 +101,8 @@ DEFAULTS = dict(
     backoff_s=0.5,  # first wait before reconnecting after a failure, s
     max_backoff_s=5.0,  # the wait doubles per failure up to this, s
     sensors=None,  # the sensor list; None: x13's rig (x13_sensor_rig)
+    token=None,  # the server's session token (tools/serve_agent.py)
+    token_file=None,  # or a file holding it (relative to this config)
 )
 #: a reason repeated tick after tick is logged once per this many ticks
 REPEAT_LOG_TICKS = 20
@@ -145,7 +150,7 @@ class RemoteConfigError(ValueError):
 def _number(value, low):
     """``value`` is a finite int / float (not a bool) >= ``low``."""
     return (not isinstance(value, bool) and isinstance(value, (int, float))
-            and math.isfinite(value) and value >= low)
+            and -1e300 < value < 1e300 and value >= low)
 
 
 def load_remote_config(path):
@@ -199,6 +204,29 @@ def load_remote_config(path):
             for s in sensors)):
         raise bad('sensors', 'expected a list of sensor objects with id and '
                              'type')
+    token, token_file = settings['token'], settings['token_file']
+    if token is not None and token_file is not None:
+        raise RemoteConfigError('remote agent config {}: fields token and '
+                                'token_file: give one of them'.format(path))
+    if token is not None:
+        try:
+            remote_session.check_token(token)
+        except ValueError as err:
+            raise RemoteConfigError('remote agent config {}: field {}'
+                                    .format(path, err))
+    elif token_file is not None:
+        if not isinstance(token_file, str) or not token_file:
+            raise bad('token_file', 'expected a file name')
+        where = os.path.join(os.path.dirname(os.path.abspath(path)),
+                             os.path.expanduser(token_file))
+        try:
+            settings['token'] = remote_session.read_token_file(where)
+        except (OSError, ValueError) as err:
+            raise RemoteConfigError('remote agent config {}: field '
+                                    'token_file: {}: {}'.format(
+                                        path, where, wire.one_line(
+                                            getattr(err, 'strerror', None)
+                                            or err, 200)))
     return settings
 
 
@@ -232,11 +260,16 @@ def make_control(steer=0.0, throttle=0.0, brake=1.0, hand_brake=False,
 def _clamped(reply, key, low):
     """``reply[key]`` as a finite float clamped to [``low``, 1]."""
     value = reply.get(key)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-            not math.isfinite(value):
+    try:
+        number = float(value) if not isinstance(value, bool) and isinstance(
+            value, (int, float)) else math.nan
+    except OverflowError:  # an int beyond float range
+        number = math.nan
+    if not math.isfinite(number):
         raise wire.ProtocolError('reply: field {}: expected a finite '
-                                 'number, got {!r}'.format(key, value), True)
-    return min(max(float(value), low), 1.0)
+                                 'number, got {}'.format(
+                                     key, wire.shown(value)), True)
+    return min(max(number, low), 1.0)
 
 
 def control_of_reply(reply):
@@ -253,7 +286,8 @@ def control_of_reply(reply):
         value = reply.get(key, False)
         if not isinstance(value, bool):
             raise wire.ProtocolError('reply: field {}: expected true or '
-                                     'false, got {!r}'.format(key, value),
+                                     'false, got {}'.format(
+                                         key, wire.shown(value)),
                                      True)
         flags[key] = value
     return make_control(_clamped(reply, 'steer', -1.0),
@@ -390,7 +424,7 @@ class RemoteAgent(AutonomousAgent):
         wire.send_message(self._sock, kind, data, deadline)
         reply = wire.recv_message(self._sock, deadline)
         if reply.kind == wire.ERROR:
-            message = reply.data.get('message', '(no message)')
+            message = wire.one_line(reply.data.get('message', '(no message)'))
             if reply.data.get('closing'):
                 self._close()
             if reply.data.get('handshake'):
@@ -398,9 +432,10 @@ class RemoteAgent(AutonomousAgent):
                     self._address(), message))
             raise ServerError(message)
         if reply.data.get('seq') != self._seq:
-            raise wire.ProtocolError('reply: seq {!r}, expected {} (a late '
-                                     'reply?)'.format(reply.data.get('seq'),
-                                                      self._seq))
+            raise wire.ProtocolError('reply: seq {}, expected {} (a late '
+                                     'reply?)'.format(
+                                         wire.shown(reply.data.get('seq')),
+                                         self._seq))
         return reply
 
     def _connect(self):
@@ -412,7 +447,7 @@ class RemoteAgent(AutonomousAgent):
         try:
             reply = self._request(wire.HELLO, dict(
                 protocol=wire.PROTOCOL_VERSION, session=self.session,
-                sensors=self.sensors(),
+                token=self.settings['token'], sensors=self.sensors(),
                 client=dict(python=platform.python_version(),
                             leaderboard=LEADERBOARD_AVAILABLE,
                             carla=carla is not None)))
@@ -423,15 +458,15 @@ class RemoteAgent(AutonomousAgent):
             version = reply.data.get('protocol')
             if version != wire.PROTOCOL_VERSION:
                 raise HandshakeError(
-                    'model server {}: speaks protocol version {!r}, this '
-                    'agent {}'.format(self._address(), version,
+                    'model server {}: speaks protocol version {}, this '
+                    'agent {}'.format(self._address(), wire.shown(version),
                                       wire.PROTOCOL_VERSION))
-            problems = wire.rig_differences(self.sensors(),
-                                            reply.data.get('sensors'))
+            problems = remote_session.rig_differences(
+                self.sensors(), reply.data.get('sensors'))
             if problems:
-                raise HandshakeError('model server {}: sensor rig mismatch: '
-                                     '{}'.format(self._address(),
-                                                 '; '.join(problems)))
+                raise HandshakeError(wire.one_line(
+                    'model server {}: sensor rig mismatch: {}'.format(
+                        self._address(), '; '.join(problems))))
             if self._plan is not None and not reply.data.get('has_plan'):
                 self._request(wire.SET_GLOBAL_PLAN, self._plan)
         except BaseException:
@@ -439,7 +474,7 @@ class RemoteAgent(AutonomousAgent):
             raise
         self._failures = 0
         LOG.info('RemoteAgent: connected to model server %s (%s)',
-                 self._address(), reply.data.get('server', {}))
+                 self._address(), wire.shown(reply.data.get('server', {})))
 
     # -- leaderboard interface ---------------------------------------------
 
@@ -509,10 +544,10 @@ class RemoteAgent(AutonomousAgent):
             return 'connection refused (is tools/serve_agent.py running?)'
         if isinstance(err, wire.ConnectionClosed):
             return 'the server closed the connection'
-        text = str(err) or type(err).__name__
+        text = wire.one_line(err) or type(err).__name__
         if isinstance(err, (wire.ProtocolError, ServerError, HandshakeError)):
             return text
-        return '{}: {}'.format(type(err).__name__, text)
+        return wire.one_line('{}: {}'.format(type(err).__name__, text))
 
     def _fault(self, err, timestamp, action):
         """Brake for a failed request; drop the connection unless the

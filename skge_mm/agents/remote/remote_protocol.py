@@ -17,9 +17,17 @@ Inside ``data`` an array is the placeholder ``{"__ndarray__": i}``, ``i``
 indexing ``arrays``. Only numeric and boolean dtypes travel (no pickle,
 no objects). The JSON may hold NaN / Infinity as Python's ``json`` writes
 them (the fail-safe checks need them to arrive as they are).
+
+Nothing a peer sends can make a reader raise anything but
+:class:`ProtocolError`: sizes, the header's nesting depth (scanned before
+it is parsed), the number, dtypes and dimensions of the arrays and the
+length of ``kind`` are bounded, and every message that names a peer's
+value shows a bounded excerpt of it (:func:`shown`, :func:`one_line`).
+What a hello must agree on (session token, sensor rig) is
+``remote_session.py`` beside this file.
 """
 import json
-import math
+import reprlib
 import select
 import socket
 import struct
@@ -27,8 +35,9 @@ import time
 
 import numpy as np
 
-#: version of the message set and framing; both sides must agree
-PROTOCOL_VERSION = 1
+#: version of the message set and framing; both sides must agree (2: the
+#: hello carries the session token)
+PROTOCOL_VERSION = 2
 #: first four bytes of every frame
 MAGIC = b'SKGR'
 #: magic, header length (uint32), body length (uint64), network order
@@ -39,6 +48,19 @@ ALIGN = 64
 MAX_HEADER_BYTES = 16 * 1024 * 1024
 #: largest body accepted (many 4K BGRA cameras fit), bytes
 MAX_BODY_BYTES = 512 * 1024 * 1024
+#: deepest nesting of objects and lists in a header (the header object
+#: itself is level 1, ``data`` level 2), levels
+MAX_DEPTH = 32
+#: most arrays in one message
+MAX_ARRAYS = 1024
+#: most dimensions of one array
+MAX_NDIM = 8
+#: longest dtype text of an array descriptor (e.g. ``'<f8'``), characters
+MAX_DTYPE_CHARS = 16
+#: longest message ``kind``, characters
+MAX_KIND_CHARS = 64
+#: longest error message sent or logged, characters
+MAX_MESSAGE_CHARS = 1000
 #: dtype kinds that may travel: bool, signed / unsigned int, float
 ARRAY_KINDS = 'biuf'
 #: key of the array placeholder in ``data``
@@ -101,6 +123,32 @@ class Message(object):
 
 
 # --------------------------------------------------------------------------
+# bounded messages
+# --------------------------------------------------------------------------
+
+_SHOWN = reprlib.Repr()
+_SHOWN.maxstring = _SHOWN.maxother = 60
+_SHOWN.maxlevel = 3
+
+
+def one_line(text, limit=MAX_MESSAGE_CHARS):
+    """``text`` as one line of at most ``limit`` characters (whitespace
+    runs as one space; longer text cut, ending in ``...``).
+
+    The standalone twin of ``skge_mm.utils.errors.one_line`` (this file
+    imports nothing of skge_mm).
+    """
+    text = ' '.join(str(text).split())
+    return text if len(text) <= limit else text[:max(limit - 3, 0)] + '...'
+
+
+def shown(value):
+    """A bounded ``repr`` of a peer's value for a message (long strings
+    and containers abbreviated with ``...``)."""
+    return one_line(_SHOWN.repr(value), 200)
+
+
+# --------------------------------------------------------------------------
 # values <-> JSON + arrays
 # --------------------------------------------------------------------------
 
@@ -114,11 +162,16 @@ def _where(path):
     return 'data' + ''.join('[{!r}]'.format(k) for k in reversed(keys))
 
 
-def _encode(value, arrays, path=None):
+def _encode(value, arrays, path=None, depth=2):
     """JSON-ready copy of ``value``; arrays appended to ``arrays``.
 
-    ``path`` is ``(parent path, key)`` (formatted only for an error).
+    ``path`` is ``(parent path, key)`` (formatted only for an error);
+    ``depth`` the header nesting level of ``value`` (``data`` is 2).
     """
+    if depth > MAX_DEPTH and isinstance(value, (np.ndarray, dict, list,
+                                                tuple)):
+        raise UnsendableError('{}: nested deeper than the {} levels a header '
+                              'may have'.format(_where(path), MAX_DEPTH))
     if isinstance(value, np.ndarray):
         if value.dtype.kind not in ARRAY_KINDS or value.dtype.hasobject:
             raise UnsendableError(
@@ -130,20 +183,20 @@ def _encode(value, arrays, path=None):
         out = {}
         for key, item in value.items():
             if not isinstance(key, str):
-                raise UnsendableError('{}: dict key {!r} is not a string'
-                                      .format(_where(path), key))
+                raise UnsendableError('{}: dict key {} is not a string'
+                                      .format(_where(path), shown(key)))
             if key == ARRAY_KEY:
                 raise UnsendableError('{}: the key {!r} is reserved'.format(
                     _where(path), ARRAY_KEY))
-            out[key] = _encode(item, arrays, (path, key))
+            out[key] = _encode(item, arrays, (path, key), depth + 1)
         return out
     if isinstance(value, (list, tuple)):
-        return [_encode(item, arrays, (path, i))
+        return [_encode(item, arrays, (path, i), depth + 1)
                 for i, item in enumerate(value)]
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
     if isinstance(value, np.generic):
-        return _encode(value.item(), arrays, path)
+        return _encode(value.item(), arrays, path, depth)
     raise UnsendableError(
         '{}: a {} cannot be sent (numbers, strings, lists, dicts and numpy '
         'arrays only)'.format(_where(path), type(value).__name__))
@@ -191,47 +244,74 @@ def encode_message(kind, data=None):
     return [prefix + header] + buffers
 
 
+def _count(value, where, field):
+    """``value`` is an int >= 0 (not a bool), or a recoverable error."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ProtocolError('{}: field {}: expected an integer >= 0, got {}'
+                            .format(where, field, shown(value)), True)
+    return value
+
+
 def _array(spec, body, i):
-    """The array ``arrays[i]`` describes, a view of ``body``."""
+    """The array ``arrays[i]`` describes, a view of ``body``.
+
+    The dtype text, the number of dimensions and every size are checked
+    before anything is built; the bytes must lie inside ``body``.
+    """
     where = 'arrays[{}]'.format(i)
     if not isinstance(spec, dict):
         raise ProtocolError(where + ': not an object', True)
-    try:
-        dtype = np.dtype(str(spec['dtype']))
-        shape = tuple(int(n) for n in spec['shape'])
-        offset, nbytes = int(spec['offset']), int(spec['nbytes'])
-    except (KeyError, TypeError, ValueError) as err:
+    missing = [k for k in ('dtype', 'shape', 'offset', 'nbytes')
+               if k not in spec]
+    if missing:
         raise ProtocolError('{}: needs dtype, shape, offset and nbytes '
-                            '({}: {})'.format(where, type(err).__name__,
-                                              err), True)
+                            '(missing {})'.format(where, missing), True)
+    text, shape = spec['dtype'], spec['shape']
+    if not isinstance(text, str) or not 0 < len(text) <= MAX_DTYPE_CHARS:
+        raise ProtocolError('{}: dtype {} is not a dtype name of at most {} '
+                            'characters'.format(where, shown(text),
+                                                MAX_DTYPE_CHARS), True)
+    try:
+        dtype = np.dtype(text)
+    except (TypeError, ValueError) as err:
+        raise ProtocolError('{}: dtype {}: {}'.format(
+            where, shown(text), one_line(err, 120)), True)
     if dtype.kind not in ARRAY_KINDS or dtype.hasobject:
         raise ProtocolError('{}: dtype {} is not allowed (numbers and '
                             'booleans only)'.format(where, dtype), True)
+    if not isinstance(shape, list) or len(shape) > MAX_NDIM:
+        raise ProtocolError('{}: field shape: expected a list of at most {} '
+                            'sizes, got {}'.format(where, MAX_NDIM,
+                                                   shown(shape)), True)
     count = 1
     for n in shape:
-        if n < 0:
+        if not isinstance(n, bool) and isinstance(n, int) and n < 0:
             raise ProtocolError('{}: shape {} has a negative size'.format(
-                where, list(shape)), True)
-        count *= n
+                where, shown(shape)), True)
+        count *= _count(n, where, 'shape')
+    offset = _count(spec['offset'], where, 'offset')
+    nbytes = _count(spec['nbytes'], where, 'nbytes')
     if nbytes != count * dtype.itemsize:
         raise ProtocolError('{}: nbytes {} does not match dtype {} shape {}'
-                            .format(where, nbytes, dtype, list(shape)), True)
-    if offset < 0 or offset + nbytes > len(body):
+                            .format(where, shown(nbytes), dtype,
+                                    shown(shape)), True)
+    if offset + nbytes > len(body):
         raise ProtocolError('{}: bytes {}..{} outside the {}-byte body'
-                            .format(where, offset, offset + nbytes,
-                                    len(body)), True)
+                            .format(where, shown(offset),
+                                    shown(offset + nbytes), len(body)), True)
     return np.frombuffer(body, dtype, count, offset).reshape(shape)
 
 
 def _restore(value, arrays):
-    """``value`` with every array placeholder replaced by its array."""
+    """``value`` with every array placeholder replaced by its array
+    (``value`` is at most :data:`MAX_DEPTH` deep)."""
     if isinstance(value, dict):
         if ARRAY_KEY in value:
             index = value[ARRAY_KEY]
             if len(value) != 1 or isinstance(index, bool) or not isinstance(
                     index, int) or not 0 <= index < len(arrays):
-                raise ProtocolError('data: bad array placeholder {!r}'.format(
-                    value), True)
+                raise ProtocolError('data: bad array placeholder {}'.format(
+                    shown(value)), True)
             return arrays[index]
         return {k: _restore(v, arrays) for k, v in value.items()}
     if isinstance(value, list):
@@ -239,28 +319,82 @@ def _restore(value, arrays):
     return value
 
 
-def decode_message(header, body):
+#: bytes the nesting scan looks at: quote, backslash, brackets, braces
+_SPECIAL = np.zeros(256, bool)
+_SPECIAL[list(bytearray(b'"\\[]{}'))] = True
+
+
+def nesting_depth(text):
+    """Deepest nesting of ``[`` / ``{`` in JSON ``text`` (bytes), string
+    contents skipped, without parsing it (vectorised: the 12 MB header of
+    a 100k-node route plan takes ~0.3 s, less than ``json.loads``).
+
+    For valid JSON it is the document's depth; for invalid JSON it counts
+    at least as deep as a parser would get before failing.
+    """
+    a = np.frombuffer(bytes(text), np.uint8)
+    pos = np.flatnonzero(_SPECIAL[a])
+    if not len(pos):
+        return 0
+    c = a[pos]
+    slash = c == 92
+    # a quote is escaped by an odd run of backslashes right before it
+    after_slash = np.zeros(len(c), bool)
+    after_slash[1:] = slash[:-1] & (pos[1:] == pos[:-1] + 1)
+    index = np.arange(len(c))
+    run_start = np.maximum.accumulate(np.where(slash & ~after_slash, index,
+                                               0))
+    run = np.zeros(len(c), np.int64)
+    run[1:] = np.where(after_slash[1:], index[:-1] - run_start[:-1] + 1, 0)
+    quote = (c == 34) & (run % 2 == 0)
+    step = ((c == 91) | (c == 123)).astype(np.int32) - (
+        (c == 93) | (c == 125)).astype(np.int32)
+    step[np.cumsum(quote) % 2 == 1] = 0  # inside a string
+    return int(np.cumsum(step).max())
+
+
+def decode_message(header, body, max_depth=MAX_DEPTH):
     """Header bytes + body → :class:`Message` (arrays view ``body``).
 
+    The header's nesting depth is scanned before it is parsed (at most
+    ``max_depth`` levels), then its fields and arrays are checked.
+
     Raises:
-        ProtocolError: (recoverable) the header is not the expected JSON
-            or an array lies outside the body.
+        ProtocolError: (recoverable) the header is not the expected JSON,
+            too deep, has a bad field, or an array is malformed or lies
+            outside the body.
     """
+    header = bytes(header)
+    opens = header.count(b'[') + header.count(b'{')  # bounds the depth
+    depth = nesting_depth(header) if opens > max_depth else 0
+    if depth > max_depth:
+        raise ProtocolError('header: nested {} levels deep, at most {} '
+                            'allowed'.format(depth, max_depth), True)
     try:
-        head = json.loads(bytes(header).decode('utf-8'))
+        head = json.loads(header.decode('utf-8'))
     except (UnicodeDecodeError, ValueError) as err:
         raise ProtocolError('header: not UTF-8 JSON ({})'.format(
-            str(err).splitlines()[0][:120]), True)
+            one_line(str(err).splitlines()[0] if str(err) else err, 120)),
+            True)
+    except (RecursionError, MemoryError) as err:  # a backstop
+        raise ProtocolError('header: cannot be parsed ({})'.format(
+            type(err).__name__), True)
     if not isinstance(head, dict):
         raise ProtocolError('header: not a JSON object', True)
     kind, data = head.get('kind'), head.get('data', {})
     specs = head.get('arrays', [])
     if not isinstance(kind, str) or not kind:
         raise ProtocolError("header: field 'kind' is not a string", True)
+    if len(kind) > MAX_KIND_CHARS:
+        raise ProtocolError("header: field 'kind': {} characters, at most {} "
+                            "allowed".format(len(kind), MAX_KIND_CHARS), True)
     if not isinstance(data, dict):
         raise ProtocolError("header: field 'data' is not an object", True)
     if not isinstance(specs, list):
         raise ProtocolError("header: field 'arrays' is not a list", True)
+    if len(specs) > MAX_ARRAYS:
+        raise ProtocolError("header: field 'arrays': {} arrays, at most {} "
+                            "allowed".format(len(specs), MAX_ARRAYS), True)
     arrays = [_array(spec, body, i) for i, spec in enumerate(specs)]
     if ARRAY_KEY.encode() in header:  # else there is no placeholder
         data = _restore(data, arrays)
@@ -369,67 +503,3 @@ def connect(host, port, timeout):
     sock = socket.create_connection((host, port), timeout=timeout)
     sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
     return sock
-
-
-# --------------------------------------------------------------------------
-# sensor rigs
-# --------------------------------------------------------------------------
-
-
-def _same(a, b):
-    """Equal sensor field values (numbers by value, NaN equals NaN)."""
-    if isinstance(a, bool) or isinstance(b, bool):
-        return a is b
-    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
-        return a == b or (math.isnan(a) and math.isnan(b))
-    return a == b
-
-
-def rig_differences(sent, expected):
-    """What differs between two leaderboard sensor lists (one line each).
-
-    Sensors are matched by ``id``; every field of each sensor must be
-    equal (numbers compared by value: 400 equals 400.0).
-
-    Args:
-        sent: the thin agent's ``sensors()``.
-        expected: the served agent's ``sensors()``.
-
-    Returns:
-        A list of lines, empty when the rigs are the same.
-    """
-    def by_id(rig, who):
-        """Sensor id → sensor, and the problems found."""
-        if not isinstance(rig, (list, tuple)):
-            return None, ['{}: sensors is not a list'.format(who)]
-        out, problems = {}, []
-        for i, sensor in enumerate(rig):
-            if not isinstance(sensor, dict) or 'id' not in sensor:
-                problems.append('{}: sensor {} has no id'.format(who, i))
-                continue
-            if sensor['id'] in out:
-                problems.append('{}: sensor id {!r} twice'.format(
-                    who, sensor['id']))
-            out[sensor['id']] = sensor
-        return out, problems
-
-    mine, problems = by_id(sent, 'agent')
-    theirs, more = by_id(expected, 'server')
-    problems += more
-    if mine is None or theirs is None:
-        return problems
-    for sid in sorted(set(theirs) - set(mine), key=str):
-        problems.append('sensor {!r}: the server expects it, the agent does '
-                        'not send it'.format(sid))
-    for sid in sorted(set(mine) - set(theirs), key=str):
-        problems.append('sensor {!r}: the agent sends it, the server does '
-                        'not expect it'.format(sid))
-    for sid in sorted(set(mine) & set(theirs), key=str):
-        a, b = mine[sid], theirs[sid]
-        for key in sorted(set(a) | set(b)):
-            if key not in a or key not in b or not _same(a[key], b[key]):
-                problems.append('sensor {!r}: field {}: the agent sends {!r}, '
-                                'the server expects {!r}'.format(
-                                    sid, key, a.get(key, '<none>'),
-                                    b.get(key, '<none>')))
-    return problems
