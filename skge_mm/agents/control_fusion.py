@@ -11,6 +11,8 @@ import numpy as np
 FUSION_MODES = ('one_of', 'both_must', 'pid_only', 'mlp_only')
 #: the fusion mode when none is chosen: the paper's own
 DEFAULT_FUSION_MODE = 'one_of'
+#: x13's throttle ceiling: no setting may raise the throttle above it
+MAX_THROTTLE_CEILING = 0.75
 #: x13's converged MGN weights [wp, steer, throttle, brake] (its config lws)
 X13_LWS = (0.999884128570556, 1.00005769729614, 0.999974191188812,
            1.00002384185791)
