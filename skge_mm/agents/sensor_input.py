@@ -91,11 +91,22 @@ class SensorFrame:
     compass_was_nan: bool = False
 
 
+def _brief(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters (log lines stay short)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + '...'
+
+
 def _reading(input_data: Mapping[str, Any], sensor_id: str) -> Any:
+    if not isinstance(input_data, Mapping):
+        raise SensorInputError('input_data: expected a dict sensor id -> '
+                               f'(frame, data), got '
+                               f'{type(input_data).__name__}')
     if sensor_id not in input_data:
         raise SensorInputError(
             f'sensor {sensor_id!r}: missing from input_data (keys: '
-            f'{sorted(input_data)}); is it in sensors()?')
+            f'{_brief(sorted(map(str, input_data)), 200)}); is it in '
+            'sensors()?')
     reading = input_data[sensor_id]
     if not (isinstance(reading, (tuple, list)) and len(reading) == 2):
         raise SensorInputError(f'sensor {sensor_id!r}: expected a (frame, '
@@ -103,23 +114,68 @@ def _reading(input_data: Mapping[str, Any], sensor_id: str) -> Any:
     return reading[1]
 
 
+def _array(value: Any, sensor_id: str, field: str) -> np.ndarray:
+    """``np.asarray(value)``; a value numpy cannot read as one array (a
+    ragged list, an object that fails) is a :class:`SensorInputError`."""
+    try:
+        return np.asarray(value)
+    except Exception as err:  # whatever the value is, it is not readable
+        reason = ' '.join(str(err).split())
+        if len(reason) > 80:
+            reason = reason[:77] + '...'
+        raise SensorInputError(
+            f'sensor {sensor_id!r}: field {field}: cannot be read as an '
+            f'array ({type(value).__name__}: {reason})') from None
+
+
+#: what a reading that is not numbers holds, by numpy dtype kind
+_NOT_NUMBERS = dict(U='text', S='bytes', O='objects', b='bools',
+                    c='complex numbers', M='dates', m='time spans',
+                    V='raw bytes')
+
+
+def _contents(values: np.ndarray) -> str:
+    """``float64 [3]``, or ``text [3]`` for strings (for messages)."""
+    kind = _NOT_NUMBERS.get(values.dtype.kind, values.dtype.name)
+    return f'{kind} {list(values.shape)}'
+
+
 def _camera(input_data: Mapping[str, Any], sensor_id: str) -> np.ndarray:
-    frame = np.asarray(_reading(input_data, sensor_id))
+    frame = _array(_reading(input_data, sensor_id), sensor_id, 'image')
     if frame.dtype != np.uint8 or frame.ndim != 3 or frame.shape[2] != 4:
         raise SensorInputError(
             f'sensor {sensor_id!r}: field image: expected uint8 [H, W, 4] '
-            f'BGRA, got {frame.dtype} {list(frame.shape)}')
+            f'BGRA, got {_contents(frame)}')
     return frame
 
 
 def _vector(input_data: Mapping[str, Any], sensor_id: str,
             min_len: int) -> np.ndarray:
-    values = np.asarray(_reading(input_data, sensor_id), dtype=np.float64)
-    if values.ndim != 1 or len(values) < min_len:
+    """The reading as float64 [N >= min_len]; it must hold real numbers
+    (ints or floats: not strings, bools or objects)."""
+    values = _array(_reading(input_data, sensor_id), sensor_id, 'data')
+    if values.ndim != 1 or len(values) < min_len or \
+            values.dtype.kind not in 'iuf':
         raise SensorInputError(
             f'sensor {sensor_id!r}: field data: expected at least '
-            f'{min_len} numbers, got shape {list(values.shape)}')
-    return values
+            f'{min_len} number{"s" if min_len > 1 else ""}, got '
+            f'{_contents(values)}')
+    return values.astype(np.float64)
+
+
+def _speed(input_data: Mapping[str, Any], sensor_id: str) -> float:
+    """The speedometer's ``{'speed': m/s}`` as a float (one real number)."""
+    data = _reading(input_data, sensor_id)
+    if not isinstance(data, Mapping) or 'speed' not in data:
+        raise SensorInputError(f'sensor {sensor_id!r}: field speed: '
+                               "expected a dict with key 'speed', got "
+                               f'{_brief(data)}')
+    speed = data['speed']
+    array = _array(speed, sensor_id, 'speed')
+    if array.ndim != 0 or array.dtype.kind not in 'iuf':
+        raise SensorInputError(f'sensor {sensor_id!r}: field speed: '
+                               f'expected a number, got {_brief(speed)}')
+    return float(array)
 
 
 class CarlaSensorDecoder:
@@ -158,15 +214,11 @@ class CarlaSensorDecoder:
         gnss = _vector(input_data, ids['gps'], 2)
         compass = float(_vector(input_data, ids['imu'], 1)[-1])
         was_nan = math.isnan(compass) and self.nan_compass_to_zero
-        speed_data = _reading(input_data, ids['speed'])
-        if not isinstance(speed_data, Mapping) or 'speed' not in speed_data:
-            raise SensorInputError(f"sensor {ids['speed']!r}: field speed: "
-                                   "expected a dict with key 'speed'")
         return SensorFrame(
             rgb=rgb, depth=depth,
             position=gps_to_metres(gnss, self.gps_mean, self.gps_scale),
             compass=0.0 if was_nan else compass,
-            speed=float(speed_data['speed']), compass_was_nan=was_nan)
+            speed=_speed(input_data, ids['speed']), compass_was_nan=was_nan)
 
 
 def local_target(target_xy: np.ndarray, frame: SensorFrame) -> np.ndarray:

@@ -17,9 +17,9 @@ from skge_mm.agents.agent_settings import AgentSettings, load_agent_settings
 from skge_mm.agents.control_fusion import (ControlFusion, FusionResult,
                                            prepare_mlp_controls)
 from skge_mm.agents.drive_recorder import DriveRecorder
-from skge_mm.agents.fail_safe import (UnsafeInputError, camera_sizes,
-                                      check_frame, check_prediction,
-                                      check_readings)
+from skge_mm.agents.fail_safe import (GpsJumpCheck, UnsafeInputError,
+                                      camera_sizes, check_frame,
+                                      check_prediction, check_readings)
 from skge_mm.agents.leaderboard_base import AutonomousAgent, Track
 from skge_mm.agents.pid import WaypointPID
 from skge_mm.agents.sensor_input import (CarlaSensorDecoder, ModelInputBuilder,
@@ -36,6 +36,15 @@ from skge_mm.structures import DrivingDataSample
 WARNING = 30
 #: a fault repeated tick after tick is logged once per this many ticks (1 s)
 REPEAT_LOG_TICKS = 20
+
+
+def _seconds(timestamp: Any) -> float:
+    """The tick's simulation time as a float, NaN when it is not a number
+    (the fail-safe and the metadata never raise on it)."""
+    try:
+        return float(timestamp)
+    except (TypeError, ValueError, OverflowError):
+        return math.nan
 
 
 def get_entry_point() -> str:
@@ -55,12 +64,16 @@ class SKGEAgent(AutonomousAgent):
     ``PlainVehicleControl`` without CARLA). The last tick's details are in
     :attr:`control_metadata` (JSON-ready).
 
-    Fail-safe (docs/reliability.md#bad-input): a tick whose sensor readings
-    are missing, malformed, not finite, out of their physical range or not
-    of the size :meth:`sensors` declares, or whose model output is not
-    finite, is an **emergency stop**: brake 1, throttle 0, steer held at the
-    last good tick's value; the route planner and the PID windows are left
-    as they were. Each is logged in one line with its reason (a fault that
+    Fail-safe (docs/reliability.md#agent-fail-safe): a tick whose sensor
+    readings are missing, unreadable (a ragged list, strings), not finite,
+    out of their physical range or not of the size :meth:`sensors`
+    declares, whose GNSS fix jumped farther than the car can drive since
+    the last good one (:class:`~.fail_safe.GpsJumpCheck`), whose route has
+    no points (or a malformed one), or whose model output is missing, not
+    finite or implausible (:func:`~.fail_safe.check_prediction`), is an
+    **emergency stop**: brake 1, throttle 0, steer held at the last good
+    tick's value; the route planner and the PID windows are left as they
+    were. Each is logged in one line with its reason (a fault that
     repeats is logged once per second) and counted in
     :attr:`emergency_stops` (total), :attr:`emergency_reasons` (per kind)
     and :attr:`last_emergency_reason`; that tick's
@@ -115,6 +128,7 @@ class SKGEAgent(AutonomousAgent):
                                     settings.min_act_thrt,
                                     settings.max_throttle)
         self.route_planner: Optional[RoutePlanner] = None
+        self.gps_check = GpsJumpCheck()
         self.step = -1
         self.control_metadata: Dict[str, Any] = {}
         #: (prediction, packed sample) of the last model call, or None
@@ -137,13 +151,22 @@ class SKGEAgent(AutonomousAgent):
         """x13's rig: RGB + depth (400×300, FOV 100), IMU, GNSS, speed."""
         return x13_sensor_rig()
 
-    def _init_route(self) -> None:
-        if not self._global_plan:
-            raise RuntimeError('SKGEAgent.run_step: no route; the leaderboard '
-                               'calls set_global_plan before the first tick')
-        self.route_planner = RoutePlanner(self.settings.route_min_distance,
-                                          self.settings.route_max_distance)
-        self.route_planner.set_route(self._global_plan, gps=True)
+    def _init_route(self) -> Optional[str]:
+        """Build the route planner from the plan; the reason it cannot be
+        (no plan, no points, a malformed point), or None."""
+        plan = getattr(self, '_global_plan', None)
+        if plan is None:
+            return ('route: none set; the leaderboard calls set_global_plan '
+                    'before the first tick')
+        planner = RoutePlanner(self.settings.route_min_distance,
+                               self.settings.route_max_distance)
+        try:
+            planner.set_route(plan, gps=True)
+        except ValueError as err:
+            return ' '.join(str(err).split())
+        self.route_planner = planner
+        self.gps_check = GpsJumpCheck()  # a new route: no fix yet
+        return None
 
     @torch.no_grad()
     def predict(self, sample: Dict) -> DrivingDataSample:
@@ -221,14 +244,19 @@ class SKGEAgent(AutonomousAgent):
 
     def _tick(self, input_data: Dict[str, Any], timestamp: float) -> Any:
         """The tick of :meth:`run_step`, without the recording."""
-        if self.route_planner is None:
-            self._init_route()
         self.step += 1
+        timestamp = _seconds(timestamp)
+        if self.route_planner is None:
+            reason = self._init_route()
+            if reason is not None:  # tried again each tick
+                return self.emergency_stop(reason, timestamp, 'route')
         route = self.route_planner.route.copy()
         try:
             check_readings(input_data, self.decoder.ids, self.camera_sizes)
             frame = self.decoder(input_data)
             check_frame(frame, self.decoder.ids['depth'])
+            self.gps_check(frame.position, self.step, timestamp,
+                           self.decoder.ids['gps'])
             next_xy, next_cmd = self.route_planner.run_step(frame.position)
             sample = self.input_builder(frame, next_xy,
                                         road_option_value(next_cmd),

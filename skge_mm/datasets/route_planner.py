@@ -10,6 +10,7 @@ Positions are in the measurement frame of the dataset: ``(lat, lon)``
 times the CARLA 0.9.10 scale, i.e. x ≈ north, y ≈ east, metres.
 """
 import math
+import numbers
 from collections import deque
 from enum import IntEnum
 from typing import Any, Deque, Iterable, List, Sequence, Tuple
@@ -94,6 +95,58 @@ def downsample_route(route: Sequence[Tuple[Any, Any]],
     return ids
 
 
+#: GNSS latitude / longitude ranges of a route point, degrees
+_GPS_RANGES = dict(lat=90.0, lon=180.0)
+
+
+def _finite_number(value: Any) -> bool:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int beyond float's range
+        return False
+
+
+def _route_node(index: int, item: Any, gps: bool, mean: np.ndarray,
+                scale: np.ndarray) -> Tuple[np.ndarray, Any]:
+    """One plan entry → ``(xy metres, command)``; ValueError if malformed."""
+    where = f'route point {index}'
+    if not isinstance(item, (tuple, list)) or len(item) != 2:
+        raise ValueError(f'{where}: expected a (position, command) pair, '
+                         f'got {type(item).__name__}')
+    pos, cmd = item
+    try:
+        if gps:
+            coords = [pos[key] for key in ('lat', 'lon')]
+        else:
+            loc = getattr(pos, 'location', pos)
+            coords = [loc.x, loc.y]
+    except (KeyError, TypeError, IndexError, AttributeError):
+        raise ValueError(f'{where}: expected ' + (
+            "a dict with 'lat' and 'lon'" if gps else
+            'a transform with location.x / .y') + ', got '
+            f'{type(pos).__name__}') from None
+    for name, value in zip(('lat', 'lon') if gps else ('x', 'y'), coords):
+        if not _finite_number(value):
+            raise ValueError(f'{where}: {name} {value!r:.40} is not a finite '
+                             'number')
+        if gps and abs(value) > _GPS_RANGES[name]:
+            raise ValueError(f'{where}: {name} {value:g} outside '
+                             f'[-{_GPS_RANGES[name]:g}, '
+                             f'{_GPS_RANGES[name]:g}]')
+    try:
+        road_option_value(cmd)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f'{where}: command {cmd!r:.40} is not a '
+                         'RoadOption') from None
+    if gps:
+        xy = gps_to_metres(coords, mean, scale)
+    else:
+        xy = np.array([float(c) for c in coords]) - mean
+    return xy, cmd
+
+
 class RoutePlanner:
     """Keeps the next route node ahead of the vehicle (TransFuser / x13).
 
@@ -134,15 +187,27 @@ class RoutePlanner:
                 ``carla.Transform``-like objects whose ``location.x/y`` are
                 used as they are (minus ``mean``).
             gps: which kind of positions the plan holds.
+
+        Raises:
+            ValueError: the plan has no points (``route has no points``), or
+                a point is not a ``(position, command)`` pair, its
+                coordinates are not finite numbers (latitude within ±90°,
+                longitude within ±180°) or its command is not a RoadOption
+                (``route point <i>: ...``). The planner's route is then
+                left as it was.
         """
+        try:
+            plan = list(global_plan)
+        except TypeError:
+            raise ValueError('route: expected a list of (position, command) '
+                             f'pairs, got {type(global_plan).__name__}'
+                             ) from None
+        if not plan:
+            raise ValueError('route has no points')
+        nodes = [_route_node(i, item, gps, self.mean, self.scale)
+                 for i, item in enumerate(plan)]
         self.route.clear()
-        for pos, cmd in global_plan:
-            if gps:
-                xy = gps_to_metres((pos['lat'], pos['lon']), self.mean,
-                                   self.scale)
-            else:
-                xy = np.array(_location_xyz(pos)[:2]) - self.mean
-            self.route.append((xy, cmd))
+        self.route.extend(nodes)
 
     def set_nodes(self, nodes: Iterable[Tuple[Sequence[float], Any]]
                   ) -> None:

@@ -295,8 +295,10 @@ def test_agent_json_settings_and_errors(tmp_path, monkeypatch):
         agents.load_agent_settings(str(tmp_path / 'agent.json'))
     monkeypatch.delenv('CONTROL_OPTION')
     agent = SKGEAgent(str(tmp_path / 'agent.json'))
-    with pytest.raises(RuntimeError, match='set_global_plan'):
-        agent.run_step({}, 0.0)
+    control = agent.run_step({}, 0.0)  # no plan yet: a stop, not a raise
+    assert (control.throttle, control.brake) == (0.0, 1.0)
+    assert 'set_global_plan' in agent.last_emergency_reason
+    assert dict(agent.emergency_reasons) == {'route': 1}
 
 
 @pytest.mark.slow
