@@ -10,7 +10,12 @@ Global values are LB-2020's: sums over the records divided by the planned
 route count (``_checkpoint.progress[1]``), a missing route counting as 0.
 Exits with status 2 and one line ``error: <file>: field `<path>`: <what>``
 on unreadable or malformed input (out-of-range shares, duplicated routes,
-numbers that do not fit a float, nesting deeper than 64 levels).
+numbers that do not fit a float, nesting deeper than 64 levels) and where
+the leaderboard's invariants break: a stored DS that is not RC x IP (not
+checked with ``--recompute``, which ignores it), a record index beyond the
+planned routes, ``progress`` with more done than planned, a key given twice
+in one object, a field of the wrong type
+(docs/reliability.md#closed-loop-and-scorer).
 """
 import argparse
 import json

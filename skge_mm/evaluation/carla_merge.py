@@ -7,11 +7,11 @@ positions in the original file and writes one results file whose
 ``progress`` counts every planned route, so a route without a record
 counts 0 (docs/evaluation.md#results-files). It lives in evaluation, not
 in ``skge_mm.carla_eval``, because it reads and writes results files with
-evaluation's own reader (``leaderboard.load_results``) and writer
+evaluation's own reader (``leaderboard.read_results_json`` and
+``parse_results``) and writer
 (``closed_loop.statistics.ResultsFile``); run planning sits below
 evaluation and imports neither.
 """
-import json
 import os.path as osp
 import re
 from typing import Dict, Optional, Sequence, Tuple
@@ -19,7 +19,7 @@ from typing import Dict, Optional, Sequence, Tuple
 from skge_mm.carla_eval.errors import CarlaRunError
 from skge_mm.carla_eval.plan import RunPlan
 from .closed_loop.statistics import ResultsFile, write_json_atomic
-from .leaderboard import load_results
+from .leaderboard import parse_results, read_results_json
 
 
 def _route_of(record: Dict, source: str, position: int) -> str:
@@ -72,14 +72,13 @@ def merge_results(parts: Sequence[Tuple[str, Sequence[str]]],
         if not osp.isfile(path):
             missing.append(path)
             continue
-        parsed = load_results(path)  # LeaderboardFormatError on bad files
+        data = read_results_json(path)  # the scorer's reader and validator:
+        parsed = parse_results(data, path)  # LeaderboardFormatError
         layouts.add(parsed.layout)
         if parsed.num_routes != len(ids) * repetitions:
             raise CarlaRunError(path, f'field `_checkpoint.progress[1]`: '
                                 f'{parsed.num_routes} planned routes, '
                                 f'expected {len(ids)} x {repetitions}')
-        with open(path, 'r') as f:
-            data = json.load(f)
         if data.get('sensors') and not merged.data['sensors']:
             merged.data['sensors'] = list(data['sensors'])
         statuses.append(str(data.get('entry_status', '')))

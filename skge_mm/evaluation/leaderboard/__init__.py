@@ -7,7 +7,7 @@ from .penalties import (InfractionPenalties, min_speed_percent,
 from .report import full_report, global_table, route_table
 from .results_file import (LeaderboardFormatError, LeaderboardResults,
                            RouteRecord, StoredGlobal, load_results,
-                           parse_results)
+                           parse_results, read_results_json)
 
 __all__ = [
     'PER_KM_MODES', 'global_means', 'infractions_per_km',
@@ -15,5 +15,6 @@ __all__ = [
     'InfractionPenalties', 'min_speed_percent', 'off_lane_metres',
     'off_lane_percent', 'route_penalty', 'full_report', 'global_table',
     'route_table', 'LeaderboardFormatError', 'LeaderboardResults',
-    'RouteRecord', 'StoredGlobal', 'load_results', 'parse_results'
+    'RouteRecord', 'StoredGlobal', 'load_results', 'parse_results',
+    'read_results_json'
 ]

@@ -14,7 +14,8 @@ from .aggregate import (PER_KM_MODES, global_means, infraction_keys,
                         infractions_per_km, km_driven, off_lane_km)
 from .penalties import STOP_KEY, InfractionPenalties, route_penalty
 from .results_file import (LeaderboardFormatError, LeaderboardResults,
-                           StoredGlobal, load_results, parse_results)
+                           StoredGlobal, check_indexes, load_results,
+                           parse_results)
 
 ResultsLike = Union[str, Path, Mapping[str, Any], LeaderboardResults]
 
@@ -112,6 +113,8 @@ def _as_results(results: ResultsLike, num_routes: Optional[int],
                 results.source, 'num_routes (argument)',
                 f'{num_routes} planned routes but {len(results.records)} '
                 'records')
+        check_indexes(results.source, results.records, num_routes,
+                      'num_routes (argument)')
         return replace(results, num_routes=num_routes)
     if isinstance(results, (str, Path)):
         return load_results(results, num_routes, require_scores=not recompute)

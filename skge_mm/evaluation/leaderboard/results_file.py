@@ -10,37 +10,37 @@ including numbers that do not fit a float (or, for counts, exceed 2**53),
 nesting deeper than :data:`MAX_NESTING` levels and two records of one route
 (the same ``index``, i.e. route × repetitions + repetition): a strict error,
 as a duplicated record would count the route twice in every global value
-(docs/evaluation.md#results-files).
+(docs/evaluation.md#results-files). The leaderboard's invariants are checked
+too: a key twice in one JSON object (JSON keeps the last), a record index
+outside the planned routes, ``progress`` ``[done, planned]`` with ``done``
+above ``planned``, a stored DS that is not RC × IP (within
+:data:`DS_TOLERANCE`; only where the stored scores are used, not with
+``recompute``) and fields of the wrong type (``route_id``, ``status``,
+``entry_status``, ``eligible``, ``sensors``, ...).
+
+:func:`~.results_json.read_results_json` is the one reader of the text of
+a results file, and :func:`parse_results` the one validator: the scorer,
+the closed-loop runner's ``--resume`` and the merge of a route-parallel run
+all use them (docs/reliability.md#closed-loop-and-scorer).
 """
-import json
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple, Union
 
-from skge_mm.utils.errors import ExpectedError
 from ...structures.infractions import LAYOUT_1_0, LAYOUT_2_X, infractions
+from .results_json import (MAX_NESTING, LeaderboardFormatError,  # noqa: F401
+                           check_structure, describe_value, read_results_json)
+
+_kind = describe_value
 
 SCORE_KEYS = ('score_route', 'score_penalty', 'score_composed')
-#: deepest JSON nesting accepted (a result file needs 6 levels)
-MAX_NESTING = 64
 #: largest count accepted: integers above it lose precision as floats
 MAX_COUNT = 2**53
-
-
-class LeaderboardFormatError(ExpectedError, ValueError):
-    """A result file (or record) that does not follow the leaderboard layout.
-
-    Args:
-        source (str): the file path, or a label such as ``'<dict>'``.
-        field (str): JSON field path, e.g. ``_checkpoint.records[3].scores``.
-        problem (str): what is wrong, in one line.
-    """
-
-    def __init__(self, source: str, field: str, problem: str) -> None:
-        self.source, self.field, self.problem = source, field, problem
-        super().__init__(source, f'field `{field}`: {problem}')
+#: largest accepted |DS - RC·IP| of a record, in DS points (0..100): the
+#: leaderboard 2.x rounds its stored scores to 6 decimals, which moves
+#: RC·IP by at most 5.1e-5; leaderboard 1.0 stores them unrounded
+DS_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -152,6 +152,11 @@ class _Reader:
             raise self.fail(field, f'{value!r} is outside [{low}, {high}]')
         return number
 
+    def string(self, value: Any, field: str) -> str:
+        if not isinstance(value, str):
+            raise self.fail(field, f'expected a string, got {_kind(value)}')
+        return value
+
     def integer(self, value: Any, field: str, low: int = 0) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.fail(field, f'expected an integer, got {_kind(value)}')
@@ -160,17 +165,6 @@ class _Reader:
         if value > MAX_COUNT:
             raise self.fail(field, f'{_kind(value)} is above 2**53')
         return value
-
-
-def _kind(value: Any) -> str:
-    """Short description of a JSON value for error messages."""
-    try:
-        text = repr(value)
-    except ValueError:  # an int too long to print
-        text = f'<{value.bit_length()}-bit integer>'
-    if len(text) > 40:
-        text = text[:40] + '...'
-    return f'{type(value).__name__} {text}'
 
 
 def _read_infractions(reader: _Reader, value: Any,
@@ -189,6 +183,23 @@ def _read_infractions(reader: _Reader, value: Any,
                                   f'{_kind(message)}')
         infractions[str(key)] = tuple(messages)
     return infractions
+
+
+def _check_composed(reader: _Reader, values: Mapping[str, Optional[float]],
+                    field: str) -> None:
+    """The leaderboard's DS = max(RC · IP, 0), within :data:`DS_TOLERANCE`."""
+    route, penalty = values['score_route'], values['score_penalty']
+    composed = values['score_composed']
+    if route is None or penalty is None or composed is None:
+        return
+    product = max(route * penalty, 0.0)
+    if abs(composed - product) > DS_TOLERANCE:
+        raise reader.fail(
+            f'{field}.score_composed',
+            f'{composed!r} is not score_route x score_penalty = {route!r} x '
+            f'{penalty!r} = {product:.6g} (tolerance {DS_TOLERANCE:g}); a '
+            'stored DS must be RC x IP (tools/eval_leaderboard.py '
+            '--recompute scores the infraction lists instead)')
 
 
 def _read_record(reader: _Reader, raw: Any, position: int,
@@ -219,13 +230,18 @@ def _read_record(reader: _Reader, raw: Any, position: int,
             values[key] = None
     meta = reader.mapping(reader.child(record, 'meta', field),
                           f'{field}.meta')
-    status = record.get('status', 'Unknown')
-    if not isinstance(status, str):
-        raise reader.fail(f'{field}.status',
-                          f'expected a string, got {_kind(status)}')
+    status = reader.string(record.get('status', 'Unknown'),
+                           f'{field}.status')
+    route_id = reader.string(
+        record.get('route_id', f'RouteScenario_{position}'),
+        f'{field}.route_id')
+    if 'num_infractions' in record:
+        reader.integer(record['num_infractions'], f'{field}.num_infractions')
+    if require_scores:
+        _check_composed(reader, values, f'{field}.scores')
     return RouteRecord(
         index=reader.integer(record.get('index', position), f'{field}.index'),
-        route_id=str(record.get('route_id', f'RouteScenario_{position}')),
+        route_id=route_id,
         status=status,
         infractions=_read_infractions(
             reader, reader.child(record, 'infractions', field),
@@ -279,53 +295,55 @@ def _detect_layout(checkpoint: Mapping, records: Tuple[RouteRecord, ...],
 
 
 def _read_num_routes(reader: _Reader, checkpoint: Mapping, num_records: int,
-                     num_routes: Optional[int]) -> int:
-    """Planned route count: the override, else ``progress[1]``, else the
-    number of records."""
-    if num_routes is not None:
-        planned = reader.integer(num_routes, 'num_routes (argument)', 1)
-        field = 'num_routes (argument)'
-    elif 'progress' in checkpoint:
+                     num_routes: Optional[int]) -> Tuple[int, str]:
+    """(planned route count, the field it comes from): the override, else
+    ``progress[1]``, else the number of records. ``progress`` is checked
+    whenever it is there: ``[done, planned]``, integers, planned >= 1 and
+    >= the records, 0 <= done <= planned."""
+    planned, field, done = None, '_checkpoint.records (count)', None
+    if 'progress' in checkpoint:
         progress = checkpoint['progress']
         if not (isinstance(progress, list) and len(progress) == 2):
             raise reader.fail('_checkpoint.progress',
                               f'expected [done, planned], got '
                               f'{_kind(progress)}')
-        reader.integer(progress[0], '_checkpoint.progress[0]')
+        done = reader.integer(progress[0], '_checkpoint.progress[0]')
         planned = reader.integer(progress[1], '_checkpoint.progress[1]', 1)
         field = '_checkpoint.progress[1]'
-    else:
+        if planned < num_records:
+            raise reader.fail(field, f'{planned} planned routes but '
+                              f'{num_records} records')
+        if done > planned:
+            raise reader.fail('_checkpoint.progress[0]',
+                              f'{done} routes done of {planned} planned '
+                              '(expected [done, planned], done <= planned)')
+    if num_routes is not None:
+        planned = reader.integer(num_routes, 'num_routes (argument)', 1)
+        field = 'num_routes (argument)'
+    if planned is None:
         if num_records == 0:
             raise reader.fail('_checkpoint.records',
                               'no records and no planned route count')
-        return num_records
+        return num_records, field
     if planned < num_records:
         raise reader.fail(field, f'{planned} planned routes but '
                           f'{num_records} records')
-    return planned
+    return planned, field
 
 
-def _check_nesting(reader: _Reader, data: Any) -> None:
-    """No container deeper than :data:`MAX_NESTING` (iterative walk)."""
-    stack = [(data, 1)]
-    while stack:
-        value, depth = stack.pop()
-        if isinstance(value, (Mapping, list, tuple)):
-            if depth > MAX_NESTING:
-                raise reader.fail('<file>', f'nested deeper than '
-                                  f'{MAX_NESTING} levels')
-            items = value.values() if isinstance(value, Mapping) else value
-            stack.extend((item, depth + 1) for item in items)
+def check_indexes(source: str, records: Tuple['RouteRecord', ...],
+                  planned: int, source_field: str) -> None:
+    """Every record's ``index`` inside the run: 0 <= index < planned.
 
-
-def _text_nesting(text: str) -> int:
-    """Deepest ``[`` / ``{`` nesting of JSON text (strings skipped)."""
-    depth = deepest = 0
-    for bracket in re.findall(r'[\[\]{}]',
-                              re.sub(r'"(?:[^"\\]|\\.)*"', '', text)):
-        depth += 1 if bracket in '[{' else -1
-        deepest = max(deepest, depth)
-    return deepest
+    Raises:
+        LeaderboardFormatError: the first record beyond ``planned``.
+    """
+    for record in records:
+        if record.index >= planned:
+            raise LeaderboardFormatError(
+                source, f'{record.field}.index',
+                f'{record.index} is beyond the run: {source_field} plans '
+                f'{planned} routes (indexes 0 to {planned - 1})')
 
 
 def _check_unique_routes(reader: _Reader,
@@ -363,7 +381,7 @@ def parse_results(data: Any, source: str = '<dict>',
         LeaderboardFormatError: names ``source`` and the offending field.
     """
     reader = _Reader(source)
-    _check_nesting(reader, data)
+    check_structure(data, source)
     top = reader.mapping(data, '<top level>')
     checkpoint = reader.mapping(reader.child(top, '_checkpoint', ''),
                                 '_checkpoint')
@@ -375,18 +393,27 @@ def parse_results(data: Any, source: str = '<dict>',
         _read_record(reader, raw, i, require_scores)
         for i, raw in enumerate(raw_records))
     _check_unique_routes(reader, records)
+    planned, planned_field = _read_num_routes(reader, checkpoint,
+                                              len(records), num_routes)
+    check_indexes(reader.source, records, planned, planned_field)
     entry_status = top.get('entry_status')
+    if entry_status is not None:
+        reader.string(entry_status, 'entry_status')
     eligible = top.get('eligible')
+    if eligible is not None and not isinstance(eligible, bool):
+        raise reader.fail('eligible', f'expected true or false, got '
+                          f'{_kind(eligible)}')
+    for key in ('sensors', 'labels', 'values'):
+        if key in top and not isinstance(top[key], list):
+            raise reader.fail(key, f'expected a list, got {_kind(top[key])}')
     return LeaderboardResults(
         source=source,
         layout=_detect_layout(checkpoint, records, raw_records),
         records=records,
-        num_routes=_read_num_routes(reader, checkpoint, len(records),
-                                    num_routes),
+        num_routes=planned,
         stored_global=_read_global(reader,
                                    checkpoint.get('global_record', {})),
-        entry_status=entry_status if isinstance(entry_status, str) else None,
-        eligible=eligible if isinstance(eligible, bool) else None)
+        entry_status=entry_status, eligible=eligible)
 
 
 def load_results(path: Union[str, Path], num_routes: Optional[int] = None,
@@ -401,22 +428,5 @@ def load_results(path: Union[str, Path], num_routes: Optional[int] = None,
     Raises:
         LeaderboardFormatError: unreadable, not JSON, or malformed.
     """
-    source = str(path)
-    try:
-        text = Path(path).read_text(encoding='utf-8')
-    except (OSError, UnicodeDecodeError) as err:
-        raise LeaderboardFormatError(source, '<file>',
-                                     f'cannot read: {err}') from err
-    if _text_nesting(text) > MAX_NESTING:
-        raise LeaderboardFormatError(
-            source, '<file>', f'nested deeper than {MAX_NESTING} levels')
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise LeaderboardFormatError(
-            source, '<file>', f'not valid JSON: {err.msg} at line '
-            f'{err.lineno} column {err.colno}') from err
-    except (ValueError, RecursionError) as err:  # e.g. a 5000-digit number
-        raise LeaderboardFormatError(
-            source, '<file>', f'not valid JSON: {err}') from err
-    return parse_results(data, source, num_routes, require_scores)
+    return parse_results(read_results_json(path), str(path), num_routes,
+                         require_scores)
