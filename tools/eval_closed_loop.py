@@ -17,11 +17,18 @@ Examples::
 
 CONFIG and CHECKPOINT (``none``: random weights) are needed only for
 ``--agent model``. Writes ``OUT/results_seed<S>.json`` (leaderboard-1.0
-results files, rewritten atomically after every route; score them with
+results files, rewritten atomically after every route, with the run's
+settings beside the leaderboard's fields; score them with
 ``tools/eval_leaderboard.py``), ``OUT/summary.json`` and prints the
 mean ± std table over seeds × repetitions. ``--resume`` continues each
-seed's file at its next route. Exits with status 2 and ``error: <file>:
-<what>`` on a malformed route file or a route off the road graph.
+seed's file at its next route, if the file is of the same run settings;
+an ``--out`` that holds results needs ``--resume`` or ``--overwrite``.
+Exits with status 2 and one line ``error: <file or --flag>: <what>``,
+before any results file is written, on a malformed route file, a route
+off the road graph, an argument out of its range, a results file that
+``--resume`` cannot continue, or an agent that cannot be set up (a
+corrupt checkpoint, a bad ``--device``, an ONNX file that is not one);
+docs/reliability.md#closed-loop-and-scorer.
 """
 import argparse
 import os.path as osp
@@ -35,7 +42,7 @@ from skge_mm.utils import cli
 
 
 def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
+    parser = cli.ArgumentParser(
         description='closed-loop leaderboard-1.0 evaluation in the '
         'built-in world')
     parser.add_argument('config', nargs='?', default=None,
@@ -48,15 +55,22 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
     parser.add_argument('--agent', choices=AGENT_NAMES, default=None,
                         help='default: model when CONFIG is given, else '
                         'expert')
-    parser.add_argument('--seeds', type=int, nargs='+', default=[0])
-    parser.add_argument('--repetitions', type=int, default=1)
-    parser.add_argument('--workers', type=int, default=1,
-                        help='route processes (default 1: this process)')
+    parser.add_argument('--seeds', type=cli.non_negative_int, nargs='+',
+                        default=[0], help='run seeds, each once (default 0)')
+    parser.add_argument('--repetitions', type=cli.positive_int, default=1)
+    parser.add_argument('--workers', type=cli.positive_int, default=1,
+                        help='route processes (default 1: this process; at '
+                        'most the CPU cores, no more than the routes)')
     parser.add_argument('--out', default='work_dirs/closed_loop',
                         help='results folder')
     parser.add_argument('--resume', action='store_true',
-                        help='continue the results files at their next '
-                        'route')
+                        help='continue the results files in --out at their '
+                        'next route (refused if they are of other run '
+                        'settings)')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace the results files in --out (without '
+                        '--resume or --overwrite, an --out that holds '
+                        'results is refused)')
     parser.add_argument('--record', action='store_true',
                         help='write a video and a top-down PNG per route '
                         'under OUT/record')
@@ -80,9 +94,9 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
 @cli.tool_main(return_code=True)
 def main(argv: Optional[List[str]] = None) -> int:
     args = parse_args(argv)
-    from skge_mm.evaluation.closed_loop import (RouteFileError, RunSettings,
-                                                evaluate, load_routes,
-                                                summarise, summary_table,
+    from skge_mm.evaluation.closed_loop import (RunSettings, evaluate,
+                                                load_routes, summarise,
+                                                summary_table,
                                                 write_json_atomic)
     agent = args.agent or ('model' if args.config else 'expert')
     if agent == 'model' and not args.config:
@@ -99,25 +113,17 @@ def main(argv: Optional[List[str]] = None) -> int:
                   file=sys.stderr)
             return 2
         cli.check_input_file(args.onnx, 'ONNX file')
-    if args.repetitions < 1 or args.workers < 1:
-        print('eval_closed_loop.py: error: --repetitions and --workers must '
-              'be >= 1', file=sys.stderr)
-        return 2
     cli.check_output_dir(args.out, '--out')  # before any route is driven
-    try:
-        specs = load_routes(args.routes)
-    except RouteFileError as err:
-        print(f'error: {" ".join(str(err).split())}', file=sys.stderr)
-        return 2
+    specs = load_routes(args.routes)  # RouteFileError: one line, exit 2
     settings = RunSettings(
         routes_file=args.routes, specs=specs, agent=agent,
         config=args.config, checkpoint=checkpoint, device=args.device,
         backend=args.backend, onnx_path=args.onnx,
         control_option=args.control_option, seeds=args.seeds,
         repetitions=args.repetitions, out_dir=args.out, resume=args.resume,
-        workers=args.workers, record=args.record,
+        overwrite=args.overwrite, workers=args.workers, record=args.record,
         progress=not args.no_progress)
-    out = evaluate(settings)
+    out = evaluate(settings)  # refuses what cannot work before any file
     summary = summarise(out['files'], len(specs), args.repetitions)
     timing = out['timing']
     if timing['ticks']:

@@ -7,12 +7,16 @@ from skge_mm.utils.lazy_exports import lazy_exports
 __getattr__, __all__ = lazy_exports(__name__, {
     '.agents': [
         'AGENT_NAMES', 'BrakeAgent', 'ExpertAgent', 'ScriptedAgent',
-        'StraightAgent', 'build_agent', 'build_model_agent'],
+        'StraightAgent', 'build_agent', 'build_model_agent',
+        'check_agent_setup', 'check_device'],
     '.criteria': [
         'RouteCriteria', 'TrafficEvent', 'route_timeout'],
     '.routes': [
         'RouteFileError', 'RouteSpec', 'check_route', 'dense_route',
         'load_routes', 'write_routes'],
+    '.run_checks': [
+        'check_arguments', 'check_out_folder', 'check_record_names',
+        'check_resumable', 'run_settings_record'],
     '.runner': [
         'RouteResult', 'RunSettings', 'evaluate', 'global_plan', 'run_route',
         'summarise', 'summary_table'],

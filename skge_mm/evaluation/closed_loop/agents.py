@@ -9,7 +9,10 @@ All have the leaderboard-1.0 agent interface (``sensors``,
 * ``brake``: never moves; ``straight``: constant throttle, zero steer.
 
 An agent that needs the world (the expert) gets it through
-``attach_world(world)`` before the first tick.
+``attach_world(world)`` before the first tick. A run builds its agent once
+up front (:func:`check_agent_setup`): a checkpoint, device or ONNX file
+that cannot work stops the run with one line before any route, instead of
+failing every route with ``Agent couldn't be set up``.
 """
 from typing import Callable, Dict, List, Optional
 
@@ -19,6 +22,7 @@ from ...agents.control_fusion import DEFAULT_FUSION_MODE
 from ...agents.leaderboard_base import AutonomousAgent, Track
 from ...agents.vehicle_control import make_vehicle_control
 from ...datasets.route_planner import gps_to_metres
+from ...utils.errors import CLIError, ExpectedError, first_sentence
 
 AGENT_NAMES = ('model', 'expert', 'brake', 'straight')
 
@@ -174,3 +178,62 @@ def build_agent(name: str, config: Optional[str] = None,
                                  control_option=control_option,
                                  backend=backend, onnx_path=onnx_path)
     raise ValueError(f'unknown agent {name!r}; known: {list(AGENT_NAMES)}')
+
+
+def check_device(device: str) -> None:
+    """``device`` is a torch device that holds a tensor here.
+
+    Raises:
+        CLIError: ``--device <d>: ...`` for a name torch does not know
+            (``banana``), a device this machine lacks (``cuda`` without a
+            GPU) and ``meta`` (no data: the model cannot run).
+    """
+    import torch
+    where = f'--device {device}'
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, ValueError, TypeError) as err:
+        raise CLIError(where, f'not a torch device ({first_sentence(err)});'
+                       ' e.g. cpu, cuda, cuda:0') from None
+    if dev.type == 'meta':
+        raise CLIError(where, 'holds no data: the model cannot run on it')
+    try:
+        torch.zeros(1, device=dev)
+    except Exception as err:  # no GPU, no driver, an index beyond the count
+        raise CLIError(where, f'cannot be used here '
+                       f'({first_sentence(err)})') from None
+
+
+def check_agent_setup(name: str, config: Optional[str] = None,
+                      checkpoint: Optional[str] = None, device: str = 'cpu',
+                      backend: str = 'eager',
+                      onnx_path: Optional[str] = None,
+                      control_option: str = DEFAULT_FUSION_MODE
+                      ) -> List[dict]:
+    """Build the run's agent once, as every route will, and return its
+    sensor dicts: the model agent loads its checkpoint on ``device`` and
+    sets up its inference backend (the ONNX file is loaded and checked
+    against eager), so a set-up that cannot work fails here, once.
+
+    Raises:
+        ExpectedError: one line naming the file or flag (a corrupt or
+            mismatched checkpoint, a bad ``--device``, an ONNX file that
+            is not one, or any other failure of the agent's set-up).
+    """
+    if name == 'model':
+        check_device(device)
+    try:
+        agent = build_agent(name, config, checkpoint, device, backend,
+                            onnx_path, control_option)
+        sensors = list(agent.sensors())
+    except ExpectedError:
+        raise
+    except Exception as err:  # the leaderboard's "couldn't be set up"
+        raise CLIError(f'--agent {name}', f"cannot be set up: "
+                       f'{type(err).__name__}: {first_sentence(err)}'
+                       ) from None
+    try:
+        agent.destroy()
+    except Exception:  # a failing destroy of the probe changes nothing
+        pass
+    return sensors

@@ -15,6 +15,12 @@ shortest lane path through them at 1 m (the leaderboard's
 ``interpolate_trajectory``). ``meta.route_length`` is the 3-D polyline
 length through the keypoints, as the leaderboard records it. Scenario
 attributes other than ``type`` and ``s`` override the scenario's defaults.
+
+Sizes have limits (:data:`MAX_VEHICLES`, :data:`MAX_WALKERS`,
+:data:`MAX_SCENARIOS`, :data:`MAX_WAYPOINTS`, :data:`MAX_ROUTES`,
+``map_seed`` in ``[0, 2**32)``): a route file beyond them is refused with
+one line naming the file, the route and the attribute, before any world is
+built (docs/reliability.md#closed-loop-and-scorer).
 """
 import math
 import xml.etree.ElementTree as ET
@@ -26,20 +32,46 @@ import numpy as np
 from ...datasets.synthetic.geometry import Polyline
 from ...datasets.synthetic.lanes import LaneGraph, RouteError
 from ...datasets.synthetic.road_map import RoadMap
-from ...datasets.synthetic.scenarios import (SCENARIO_TYPES, ScenarioError,
-                                             ScenarioSpec)
+from ...datasets.synthetic.scenarios import (SCENARIO_ID_BASE, SCENARIO_TYPES,
+                                             ScenarioError, ScenarioSpec)
+from ...datasets.synthetic.traffic import VEHICLE_ID_BASE, WALKER_ID_BASE
 from ...utils.atomic_write import atomic_write
+from ...utils.errors import ExpectedError
+
+#: most background vehicles of a route: the world numbers them from
+#: ``VEHICLE_ID_BASE`` up to the walkers' first id
+MAX_VEHICLES = WALKER_ID_BASE - VEHICLE_ID_BASE
+#: most walkers of a route: numbered up to the scenario actors' first id
+MAX_WALKERS = SCENARIO_ID_BASE - WALKER_ID_BASE
+#: most scenarios of a route (one actor each, ids from SCENARIO_ID_BASE)
+MAX_SCENARIOS = 100
+#: most ``<waypoint>`` keypoints of a route
+MAX_WAYPOINTS = 10000
+#: most routes in a route file
+MAX_ROUTES = 10000
+#: map seeds are numpy seeds: 0 to 2**32 - 1
+MAX_MAP_SEED = 2**32 - 1
 
 
-class RouteFileError(ValueError):
+class RouteFileError(ExpectedError, ValueError):
     """A malformed route file or a route off the road graph.
 
-    ``str()`` is ``<file>: <what>`` (one line).
+    ``str()`` is ``<file>: <what>`` (one line); the tools print it as
+    ``error: <file>: <what>`` and exit with status 2.
     """
 
     def __init__(self, source: str, what: str) -> None:
-        self.source, self.what = source, what
-        super().__init__(f'{source}: {what}')
+        self.source = source
+        super().__init__(source, what)
+
+
+def _limit(source: str, label: str, key: str, value: int, low: int,
+           high: int, why: str) -> int:
+    if not low <= value <= high:
+        bound = f'below {low}' if value < low else \
+            f'above the limit {high} ({why})'
+        raise RouteFileError(source, f'{label}: {key}: {value} is {bound}')
+    return value
 
 
 @dataclass
@@ -114,6 +146,12 @@ def _parse_route(source: str, elem) -> RouteSpec:
     label = f'route {route_id}'
     points = []
     scenarios = []
+    for tag, high, why in (
+            ('waypoint', MAX_WAYPOINTS, 'a limit of the route reader'),
+            ('scenario', MAX_SCENARIOS, 'scenario actors are numbered from '
+             f'{SCENARIO_ID_BASE}')):
+        _limit(source, label, f'{tag}s', sum(c.tag == tag for c in elem), 0,
+               high, why)
     for child in elem:
         if child.tag == 'waypoint':
             points.append([_number(source, child, k, default=0.0 if k == 'z'
@@ -134,12 +172,17 @@ def _parse_route(source: str, elem) -> RouteSpec:
     if len(points) < 2:
         raise RouteFileError(source, f'{label}: needs at least 2 '
                              f'<waypoint> elements, has {len(points)}')
-    counts = [_number(source, elem, k, int, default=d)
-              for k, d in (('vehicles', 20), ('walkers', 24))]
-    if min(counts) < 0:
-        raise RouteFileError(source, f'{label}: negative traffic count')
-    return RouteSpec(route_id, elem.get('town', 'Synth'),
-                     _number(source, elem, 'map_seed', int),
+    counts = [_limit(source, label, k,
+                     _number(source, elem, k, int, default=d), 0, high,
+                     f'the world numbers its {k} {base} to '
+                     f'{base + high - 1}')
+              for k, d, high, base in (
+                  ('vehicles', 20, MAX_VEHICLES, VEHICLE_ID_BASE),
+                  ('walkers', 24, MAX_WALKERS, WALKER_ID_BASE))]
+    map_seed = _limit(source, label, 'map_seed',
+                      _number(source, elem, 'map_seed', int), 0,
+                      MAX_MAP_SEED, 'a numpy seed')
+    return RouteSpec(route_id, elem.get('town', 'Synth'), map_seed,
                      np.array(points, np.float64), counts[0], counts[1],
                      scenarios)
 
@@ -160,6 +203,10 @@ def load_routes(path: str, check: bool = True) -> List[RouteSpec]:
     if root.tag != 'routes':
         raise RouteFileError(path, f'top element is <{root.tag}>, expected '
                              '<routes>')
+    if len(root) > MAX_ROUTES:
+        raise RouteFileError(path, f'{len(root)} routes, above the limit '
+                             f'{MAX_ROUTES} (a limit of the route reader; '
+                             'split the file)')
     specs = [_parse_route(path, elem) for elem in root]
     if not specs:
         raise RouteFileError(path, 'holds no <route>')

@@ -10,7 +10,9 @@ the agent raises / returns a non-finite control (``Failed - Agent
 crashed``). A run (:func:`evaluate`) goes through routes × repetitions
 per seed, writes one leaderboard-1.0 results file per seed after every
 route, resumes at the next route, and can run routes in worker processes
-(docs/evaluation.md#closed-loop).
+(docs/evaluation.md#closed-loop). Before it creates any file, a run checks
+its arguments, its ``--out`` folder, the files it resumes and the agent's
+set-up (:mod:`.run_checks`, :func:`.agents.check_agent_setup`).
 """
 import logging
 import math
@@ -33,7 +35,7 @@ from ...datasets.synthetic.geometry import Polyline
 from ...datasets.synthetic.gnss import world_to_gnss
 from ...datasets.synthetic.world import SyntheticWorld
 from ...structures.infractions import short_name
-from ...utils.path_names import safe_name
+from . import run_checks
 from . import statistics as S
 from .criteria import RouteCriteria, route_timeout  # noqa: F401
 from .routes import RouteSpec, dense_route
@@ -244,8 +246,11 @@ class RunSettings:
             (``AgentSettings.control_option``,
             docs/evaluation.md#driving-agent).
         seeds, repetitions: the runs and repetitions per run.
-        out_dir: results folder. resume: continue existing files.
-        workers: processes (1: in this process). record: videos + PNGs.
+        out_dir: results folder. resume: continue existing files (of
+            the same run settings). overwrite: replace the results there
+            (without either, an ``out_dir`` holding results is refused).
+        workers: processes (1: in this process; at most the CPU cores,
+            and no more than the routes to run). record: videos + PNGs.
         progress: tqdm bars.
     """
     routes_file: str
@@ -261,6 +266,7 @@ class RunSettings:
     repetitions: int = 1
     out_dir: str = 'work_dirs/closed_loop'
     resume: bool = False
+    overwrite: bool = False
     workers: int = 1
     record: bool = False
     progress: bool = True
@@ -285,8 +291,7 @@ def _run_task(settings: RunSettings, seed: int, index: int) -> Dict:
     recorder = None
     if settings.record:
         from .recording import RouteRecorder
-        stem = osp.join(settings.out_dir, 'record',
-                        safe_name(f'seed{seed}_{spec.name}_rep{rep}'))
+        stem = run_checks.record_stem(settings.out_dir, seed, spec.name, rep)
         recorder = RouteRecorder(stem)
     result = run_route(spec, index, _factory(settings), seed, rep,
                        recorder=recorder, progress=settings.progress)
@@ -295,14 +300,46 @@ def _run_task(settings: RunSettings, seed: int, index: int) -> Dict:
                 agent_s=result.agent_s)
 
 
-def evaluate(settings: RunSettings, log: Callable = print) -> Dict:
-    """Run every seed; returns {seed: results path} plus timing."""
-    os.makedirs(settings.out_dir, exist_ok=True)
+def _open_results(settings: RunSettings, asked: Dict) -> Dict:
+    """{seed: ResultsFile}; with ``resume`` an existing file is validated
+    and must be of this run (nothing is written yet)."""
     total = len(settings.specs) * settings.repetitions
-    files = {seed: S.ResultsFile(results_path(settings, seed), total,
-                                 settings.resume)
-             for seed in settings.seeds}
-    sensors = _sensor_types(settings)
+    files = {}
+    for seed in settings.seeds:
+        path = results_path(settings, seed)
+        results = S.ResultsFile(path, total, settings.resume)
+        mine = dict(asked, seed=seed)
+        if results.parsed is not None:
+            run_checks.check_resumable(path, results.data, results.parsed,
+                                       mine, settings.specs,
+                                       settings.repetitions)
+        results.run_settings = mine
+        files[seed] = results
+    return files
+
+
+def evaluate(settings: RunSettings, log: Callable = print) -> Dict:
+    """Run every seed; returns {seed: results path} plus timing.
+
+    Everything that can refuse the run does so before the first file is
+    written: the arguments, the ``out_dir`` (results there need ``resume``
+    or ``overwrite``), each resumed file (readable, valid, of the same run
+    settings), the recording names and the agent's set-up (checkpoint,
+    device, ONNX file; one agent is built up front).
+
+    Raises:
+        ExpectedError: one line naming the file or flag and the problem.
+    """
+    run_checks.check_arguments(settings)
+    others = run_checks.check_out_folder(settings)
+    run_checks.check_record_names(settings)
+    files = _open_results(settings, run_checks.run_settings_record(settings))
+    sensors = _sensor_types(settings)  # builds the agent once: set-up errors
+    os.makedirs(settings.out_dir, exist_ok=True)
+    if others:
+        log(f'left as they are (not of --seeds): '
+            f'{", ".join(osp.basename(p) for p in others.values())}')
+    total = len(settings.specs) * settings.repetitions
     tasks = []
     for seed, results in files.items():
         results.save_sensors(sensors)
@@ -312,6 +349,10 @@ def evaluate(settings: RunSettings, log: Callable = print) -> Dict:
             log(f'seed {seed}: resuming at route index {start} '
                 f'({len(done)} of {total} records present)')
         tasks += [(seed, i) for i in range(total) if i not in done]
+    workers = min(settings.workers, max(len(tasks), 1))
+    if workers < settings.workers:
+        log(f'--workers {settings.workers}: {len(tasks)} route(s) to run, '
+            f'so {workers} process(es)')
     timing = dict(ticks=0, world_s=0.0, agent_s=0.0)
     rejected = set()
 
@@ -327,13 +368,13 @@ def evaluate(settings: RunSettings, log: Callable = print) -> Dict:
             f"RC {rec['scores']['score_route']:.2f} "
             f"IP {rec['scores']['score_penalty']:.3f}")
 
-    if settings.workers <= 1:
+    if workers <= 1:
         for seed, index in tasks:
             if seed in rejected:
                 continue
             store(seed, _run_task(settings, seed, index))
     else:
-        with ProcessPoolExecutor(settings.workers) as pool:
+        with ProcessPoolExecutor(workers) as pool:
             futures = {pool.submit(_run_task, settings, seed, index):
                        (seed, index) for seed, index in tasks}
             for future in as_completed(futures):
@@ -350,11 +391,14 @@ def evaluate(settings: RunSettings, log: Callable = print) -> Dict:
 
 
 def _sensor_types(settings: RunSettings) -> List[str]:
-    if settings.agent == 'model':
-        from ...agents.sensor_input import x13_sensor_rig
-        return [s['type'] for s in x13_sensor_rig()]
-    agent = _factory(settings)()
-    return [s['type'] for s in agent.sensors()]
+    """The agent's sensor types, from one agent built up front (so that a
+    set-up that cannot work stops the run before any route)."""
+    from .agents import check_agent_setup
+    sensors = check_agent_setup(
+        settings.agent, settings.config, settings.checkpoint,
+        settings.device, settings.backend, settings.onnx_path,
+        settings.control_option)
+    return [s['type'] for s in sensors]
 
 
 # -- summary -------------------------------------------------------------
@@ -385,12 +429,11 @@ def summarise(files: Dict[int, str], num_routes: int,
     table) and is left out of the rates' mean ± std. The results files'
     ``global_record`` keeps the leaderboard's own per-route formula.
     """
-    import json
+    from ..leaderboard.results_file import read_results_json
     keys = S.record_keys()
     per_run = []
     for seed, path in sorted(files.items()):
-        with open(path) as f:
-            records = json.load(f)['_checkpoint']['records']
+        records = read_results_json(path)['_checkpoint']['records']
         for rep in range(repetitions):
             recs = [r for r in records if r['index'] % repetitions == rep]
             ds = sum(r['scores']['score_composed'] for r in recs) / num_routes

@@ -17,6 +17,7 @@ from typing import Dict, List, Optional, Sequence
 from ...structures.infractions import (INFRACTIONS, LAYOUT_1_0, by_event,
                                        infraction_keys)
 from ...utils.atomic_write import atomic_write
+from ..leaderboard.results_file import parse_results, read_results_json
 from . import criteria as C
 
 #: the ``labels`` of a results file before its infractions' own
@@ -161,20 +162,44 @@ class ResultsFile:
 
     Args:
         path: the JSON file. total_routes: N = routes × repetitions.
-        resume: keep the records of an existing file with the same N.
+        resume: keep the records of an existing file; it is read and
+            validated by the scorer's reader (``leaderboard.read_results_json``
+            and ``parse_results``), so a broken file raises
+            ``LeaderboardFormatError`` naming the file and field. Whether
+            it belongs to the run is the runner's check
+            (:func:`~.run_checks.check_resumable`, with :attr:`parsed`).
+
+    Attributes:
+        parsed: the validated file (``LeaderboardResults``) when one was
+            resumed, else None.
+        run_settings: the file's top-level ``run_settings`` (the runner's
+            settings, beside the leaderboard's fields), None if it has none.
     """
 
     def __init__(self, path: str, total_routes: int,
                  resume: bool = False) -> None:
         self.path, self.total = path, total_routes
         self.data = default_results()
+        self.parsed = None
         if resume and osp.isfile(path):
-            with open(path) as f:
-                data = json.load(f)
-            progress = data.get('_checkpoint', {}).get('progress', [])
-            if len(progress) == 2 and progress[1] == total_routes:
-                self.data = data
-        self.data['_checkpoint']['progress'] = [self.done, total_routes]
+            data = read_results_json(path)
+            self.parsed = parse_results(data, path)
+            for key, value in default_results().items():
+                data.setdefault(key, value)
+            data['_checkpoint'].setdefault('global_record', {})
+            data['_checkpoint'].setdefault('progress', [0, total_routes])
+            self.data = data
+        else:
+            self.data['_checkpoint']['progress'] = [0, total_routes]
+
+    @property
+    def run_settings(self) -> Optional[Dict]:
+        """The stored ``run_settings`` (None if the file has none)."""
+        return self.data.get('run_settings')
+
+    @run_settings.setter
+    def run_settings(self, value: Dict) -> None:
+        self.data['run_settings'] = value
 
     @property
     def records(self) -> List[Dict]:
