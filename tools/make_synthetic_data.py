@@ -2,18 +2,26 @@
 
     python tools/make_synthetic_data.py OUT_DIR [--towns Synth01_tiny ...]
         [--routes 2] [--frames 40] [--seed 0] [--no-lidar] [--physics]
+        [--overwrite] [--no-size-limit]
 
 Load it with ``CarlaTransFuserDataset(data_root=OUT_DIR, routes=TOWNS)``.
-Each town is a folder name inside OUT_DIR; a route needs at least
+Each town is a folder name inside OUT_DIR, written whole beside its place
+and renamed into place when complete; a town folder that exists is refused
+unless ``--overwrite`` (then it is replaced whole). A route needs at least
 :data:`MIN_FRAMES` frames to give one sample
-(docs/data.md#samples-and-splits). Bad arguments print one line
-``error: <field>: <what>`` and exit with status 2 before anything is written.
+(docs/data.md#samples-and-splits); ``--routes``, ``--frames`` and the total
+have limits (docs/data.md#built-in-world) that ``--no-size-limit`` lifts.
+Bad arguments print one line ``error: <field>: <what>`` and exit with
+status 2 before anything is written.
 """
 from typing import List, Optional
 
 from mmengine.logging import print_log
 
 from skge_mm.datasets.synthetic import make_synthetic_dataset
+from skge_mm.datasets.synthetic.writer import (MAX_FRAMES_PER_ROUTE,
+                                               MAX_ROUTES_PER_TOWN,
+                                               MAX_TOTAL_FRAMES, size_excess)
 from skge_mm.utils import cli
 
 #: frames of the shortest useful route: a sample needs the frame before it
@@ -36,10 +44,21 @@ def parse_args(argv: Optional[List[str]] = None):
     parser.add_argument('--physics', action='store_true',
                         help='drive with the closed-loop physics '
                         '(docs/evaluation.md#closed-loop)')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace town folders that exist (each whole)')
+    parser.add_argument('--no-size-limit', action='store_true',
+                        help=f'lift the limits: {MAX_ROUTES_PER_TOWN} '
+                        f'routes per town, {MAX_FRAMES_PER_ROUTE} frames per '
+                        f'route, {MAX_TOTAL_FRAMES} frames in all')
     args = parser.parse_args(argv)
     if args.frames < MIN_FRAMES:
         parser.error(f'argument --frames: must be >= {MIN_FRAMES} (a route '
                      f'of N frames gives N - 5 samples), got {args.frames}')
+    excess = size_excess(len(args.towns), args.routes, args.frames)
+    if excess is not None and not args.no_size_limit:
+        flag = '--routes' if excess[0] == 'num_routes' else '--frames'
+        parser.error(f'argument {flag}: {excess[1]}; --no-size-limit lifts '
+                     'the limit')
     for town in args.towns:
         cli.check_folder_name(args.out_dir, town, '--towns')
     if len(set(args.towns)) != len(args.towns):
@@ -56,7 +75,8 @@ def main(argv: Optional[List[str]] = None):
                                     frames_per_route=args.frames,
                                     seed=args.seed, towns=args.towns,
                                     lidar=not args.no_lidar,
-                                    physics=args.physics)
+                                    physics=args.physics,
+                                    overwrite=args.overwrite)
     for route in routes:
         print_log(f'{route.path}: {len(route.poses)} frames', 'current')
     return routes

@@ -7,6 +7,7 @@ from mmseg.registry import DATASETS
 
 from .carla_transfuser_dataset import CarlaTransFuserDataset
 from .synthetic import make_synthetic_dataset
+from .synthetic.writer import size_excess
 
 #: small enough to generate in a few seconds on one core
 DEFAULT_SYNTHETIC = dict(num_routes=2, frames_per_route=40, seed=0)
@@ -14,12 +15,15 @@ DEFAULT_SYNTHETIC = dict(num_routes=2, frames_per_route=40, seed=0)
 SYNTHETIC_OPTIONS = ('num_routes', 'frames_per_route', 'seed', 'lidar')
 
 
-def check_synthetic_options(options: dict, min_frames: int = 1) -> dict:
+def check_synthetic_options(options: dict, min_frames: int = 1,
+                            num_towns: int = 1) -> dict:
     """``DEFAULT_SYNTHETIC`` updated by ``options``, every value checked.
 
     ``num_routes`` and ``seed`` are integers >= 1 and >= 0,
     ``frames_per_route`` an integer >= ``min_frames`` (the frames one sample
-    needs), ``lidar`` a boolean; booleans are not integers here.
+    needs), ``lidar`` a boolean; booleans are not integers here. The size of
+    ``num_towns`` towns stays within the generator's limits
+    (:func:`~skge_mm.datasets.synthetic.writer.size_excess`).
 
     Raises:
         ValueError: an unknown option or a bad value, naming it.
@@ -36,6 +40,12 @@ def check_synthetic_options(options: dict, min_frames: int = 1) -> dict:
                 value < low:
             raise ValueError(f'synthetic: field {key!r}: expected an '
                              f'integer >= {low}, got {value!r}')
+    excess = size_excess(num_towns, merged['num_routes'],
+                         merged['frames_per_route'])
+    if excess is not None:
+        raise ValueError(f'synthetic: field {excess[0]!r}: {excess[1]}; '
+                         'write larger sets with tools/make_synthetic_data.py '
+                         '--no-size-limit (docs/data.md#built-in-world)')
     if not isinstance(merged.get('lidar', True), bool):
         raise ValueError("synthetic: field 'lidar': expected a boolean, got "
                          f"{merged['lidar']!r}")
@@ -45,15 +55,24 @@ def check_synthetic_options(options: dict, min_frames: int = 1) -> dict:
 def ensure_synthetic_data(data_root: str, routes: Sequence[str],
                           num_routes: int = 2, frames_per_route: int = 40,
                           seed: int = 0, lidar: bool = True) -> None:
-    """Generate every ``routes`` folder missing under ``data_root``."""
+    """Generate every ``routes`` folder missing under ``data_root``.
+
+    A town that another process (e.g. another rank) writes meanwhile is
+    kept: the same arguments write the same files.
+    """
     missing = [t for t in routes if not osp.isdir(osp.join(data_root, t))]
     if not missing:
         return
     print_log(f'using the built-in synthetic world: generating {missing} '
               f'under {data_root}', 'current')
-    make_synthetic_dataset(data_root, num_routes=num_routes,
-                           frames_per_route=frames_per_route, seed=seed,
-                           towns=missing, lidar=lidar)
+    for town in missing:
+        try:
+            make_synthetic_dataset(data_root, num_routes=num_routes,
+                                   frames_per_route=frames_per_route,
+                                   seed=seed, towns=[town], lidar=lidar)
+        except FileExistsError:
+            print_log(f'{osp.join(data_root, town)} was written by another '
+                      'process meanwhile; using it', 'current')
 
 
 @DATASETS.register_module()
@@ -77,8 +96,9 @@ class SyntheticCarlaDataset(CarlaTransFuserDataset):
 
     def __init__(self, data_root: str, routes: Sequence[str],
                  synthetic: Optional[dict] = None, **kwargs) -> None:
-        options = check_synthetic_options(
-            dict(synthetic or {}), kwargs.get('pred_len', 3) + 3)
         routes = [routes] if isinstance(routes, str) else list(routes)
+        options = check_synthetic_options(
+            dict(synthetic or {}), kwargs.get('pred_len', 3) + 3,
+            len(routes))
         ensure_synthetic_data(data_root, routes, **options)
         super().__init__(data_root=data_root, routes=routes, **kwargs)

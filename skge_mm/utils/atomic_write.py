@@ -3,7 +3,8 @@
 Checkpoints, results files, route indexes, ONNX files, recordings and tool
 outputs all go through :func:`atomic_write` (bytes or text in hand) or
 :func:`atomic_output` (a writer that wants a path, such as ``cv2.imwrite``
-or ``torch.onnx.export``). Either way the data goes to a temporary file
+or ``torch.onnx.export``); a folder written whole (a generated town) goes
+through :func:`atomic_folder`. Either way the data goes to a temporary file
 ``.<name>.<pid>.tmp[<ext>]`` in the target's folder, is fsynced and renamed
 over the target (atomic on POSIX), and the folder is fsynced: a reader, or a
 process killed mid-write, never leaves a partial file behind. On failure the
@@ -16,6 +17,7 @@ import errno
 import os
 import os.path as osp
 import re
+import shutil
 from typing import Iterator, List, Union
 
 #: ``.<name>.<pid>.tmp`` or ``.<stem>.<pid>.tmp<ext>``: a file being written
@@ -133,3 +135,81 @@ def remove_stale_tmp_files(folder: str) -> List[str]:
                 os.remove(path)
                 removed.append(path)
     return removed
+
+
+@contextlib.contextmanager
+def atomic_folder(path: str, overwrite: bool = False) -> Iterator[str]:
+    """A temporary folder ``.<name>.<pid>.tmp`` next to ``path`` that takes
+    the place of ``path`` whole when the block ends without an exception.
+
+    A reader sees the old folder or the new one, never a mix of the two
+    (readers that skip dot names, as the dataset index does, never see the
+    temporary ones). Replacing renames the old folder aside to
+    ``.<name>.<pid>.old``, the new one to ``path``, then removes the old
+    one; a process killed between the two renames leaves the old folder
+    aside, and the next ``atomic_folder`` of ``path`` puts it back before
+    anything else. It also removes the temporary folders of writers whose
+    process is gone. On an exception the temporary folder is removed and
+    ``path`` is left as it was. Files inside are not fsynced one by one:
+    this guards against a killed process, not a power cut.
+
+    Raises:
+        FileExistsError: ``path`` exists and is not an empty folder while
+            ``overwrite`` is False (checked before the block and again at
+            the rename, e.g. when another process wrote it meanwhile).
+    """
+    parent, name = osp.split(osp.abspath(path))
+    path = osp.join(parent, name)
+    os.makedirs(parent, exist_ok=True)
+    aside = re.compile(rf'^\.{re.escape(name)}\.(\d+)\.(tmp|old)$')
+    for entry in sorted(os.listdir(parent)):  # a killed writer's leftovers
+        match = aside.match(entry)
+        if match and not pid_alive(int(match.group(1))):
+            stale = osp.join(parent, entry)
+            if match.group(2) == 'old' and not osp.lexists(path):
+                os.rename(stale, path)
+            else:
+                _remove_tree(stale)
+
+    if folder_taken(path) and not overwrite:
+        raise FileExistsError(errno.EEXIST, _EXISTS, path)
+    tmp = osp.join(parent, f'.{name}.{os.getpid()}.tmp')
+    old = osp.join(parent, f'.{name}.{os.getpid()}.old')
+    _remove_tree(tmp)
+    os.mkdir(tmp)
+    try:
+        yield tmp
+        if not folder_taken(path):
+            os.rename(tmp, path)  # over an empty folder, or none
+        elif not overwrite:
+            raise FileExistsError(errno.EEXIST, _EXISTS, path)
+        else:
+            os.rename(path, old)
+            try:
+                os.rename(tmp, path)
+            except BaseException:
+                os.rename(old, path)
+                raise
+        fsync_dir(parent)
+        _remove_tree(old)
+    finally:
+        _remove_tree(tmp)
+
+
+_EXISTS = 'exists and is not an empty folder (overwrite=True replaces it)'
+
+
+def folder_taken(path: str) -> bool:
+    """Whether ``path`` exists and is not an empty folder (what
+    :func:`atomic_folder` replaces only with ``overwrite``)."""
+    return osp.lexists(path) and not (
+        osp.isdir(path) and not osp.islink(path) and not os.listdir(path))
+
+
+def _remove_tree(path: str) -> None:
+    """Remove a folder tree, or a file or link, if it exists."""
+    if osp.isdir(path) and not osp.islink(path):
+        shutil.rmtree(path, ignore_errors=True)
+    elif osp.lexists(path):
+        with contextlib.suppress(OSError):
+            os.remove(path)

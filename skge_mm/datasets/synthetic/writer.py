@@ -1,21 +1,31 @@
 """Writes synthetic routes in the exact TransFuser-2021 on-disk layout."""
+import errno
 import json
 import os
 import os.path as osp
 import zlib
 from dataclasses import dataclass
-from typing import Dict, List, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from mmengine.logging import print_log
 from tqdm import tqdm
 
+from skge_mm.utils.atomic_write import atomic_folder, folder_taken
 from ..carla_io import encode_depth, write_png
 from .world import Observation, SyntheticWorld
 
 TICKS_PER_FRAME = 10  # TF saves every 10th tick of 20 Hz: 0.5 s per frame
 SENSOR_FOLDERS = ('rgb_front', 'depth_front', 'seg_front', 'lidar',
                   'measurements')
+
+#: size limits of one generation (docs/data.md#built-in-world), lifted by
+#: ``make_synthetic_data.py --no-size-limit``: a frame is about 20 KB
+#: without LiDAR, 270 KB with it, and 0.05 to 0.1 s of one core, so the
+#: total is at most about 27 GB and 3 h
+MAX_ROUTES_PER_TOWN = 1000
+MAX_FRAMES_PER_ROUTE = 10000
+MAX_TOTAL_FRAMES = 100000
 
 
 @dataclass
@@ -70,6 +80,30 @@ def record_route(route_dir: str, seed: int, map_seed: int,
     return SyntheticRoute(route_dir, np.array(poses))
 
 
+def size_excess(num_towns: int, num_routes: int,
+                frames_per_route: int) -> Optional[Tuple[str, str]]:
+    """The option over its size limit and what is wrong, or None.
+
+    Returns:
+        ``('num_routes' | 'frames_per_route', text)`` for the first of
+        :data:`MAX_ROUTES_PER_TOWN`, :data:`MAX_FRAMES_PER_ROUTE` and
+        :data:`MAX_TOTAL_FRAMES` (towns × routes × frames) exceeded.
+    """
+    total = num_towns * num_routes * frames_per_route
+    if num_routes > MAX_ROUTES_PER_TOWN:
+        return 'num_routes', (f'at most {MAX_ROUTES_PER_TOWN} routes per '
+                              f'town, got {num_routes}')
+    if frames_per_route > MAX_FRAMES_PER_ROUTE:
+        return 'frames_per_route', (f'at most {MAX_FRAMES_PER_ROUTE} frames '
+                                    f'per route, got {frames_per_route}')
+    if total > MAX_TOTAL_FRAMES:
+        return 'frames_per_route', (
+            f'{num_towns} towns x {num_routes} routes x {frames_per_route} '
+            f'frames = {total} frames, at most {MAX_TOTAL_FRAMES} '
+            '(about 27 GB with LiDAR)')
+    return None
+
+
 def make_synthetic_dataset(out_dir: str,
                            num_routes: int = 2,
                            frames_per_route: int = 40,
@@ -77,6 +111,7 @@ def make_synthetic_dataset(out_dir: str,
                            towns: Sequence[str] = ('Synth01_tiny', ),
                            lidar: bool = True,
                            progress: bool = True,
+                           overwrite: bool = False,
                            **world_kwargs) -> List[SyntheticRoute]:
     """Generate ``num_routes`` routes per town folder under ``out_dir``.
 
@@ -85,20 +120,44 @@ def make_synthetic_dataset(out_dir: str,
     (seeded by ``seed`` and its name); each route has its own start,
     traffic and noise. The same arguments write byte-identical files.
 
+    Each town folder is written whole, beside its place, and renamed into
+    place when complete (:func:`~skge_mm.utils.atomic_write.atomic_folder`):
+    a town never mixes two generations, and a killed run leaves the old
+    town or the new one.
+
+    Args:
+        overwrite: replace town folders that exist; without it a town
+            folder that exists and is not empty is refused before anything
+            is written.
+
+    Raises:
+        FileExistsError: a town folder exists and ``overwrite`` is False.
+
     Returns:
         the written routes with the ego's true poses per frame.
     """
+    town_dirs = [osp.join(out_dir, town) for town in towns]
+    for town_dir in town_dirs:
+        if not overwrite and folder_taken(town_dir):
+            raise FileExistsError(
+                errno.EEXIST, 'exists: a town folder is written whole; '
+                '--overwrite (overwrite=True) replaces it', town_dir)
     total = len(towns) * num_routes * frames_per_route
     bar = tqdm(total=total, desc='synthetic world', unit='frame',
                disable=not progress)
     routes = []
-    for town in towns:
-        for index in range(num_routes):
-            name = f'routes_{town.lower()}_01_01_00_00_{index:02d}'
-            routes.append(record_route(
-                osp.join(out_dir, town, name), route_seed(seed, town, index),
-                route_seed(seed, town), frames_per_route, lidar, bar,
-                **world_kwargs))
+    for town, town_dir in zip(towns, town_dirs):
+        with atomic_folder(town_dir, overwrite) as tmp_dir:
+            for index in range(num_routes):
+                name = f'routes_{town.lower()}_01_01_00_00_{index:02d}'
+                route = record_route(
+                    osp.join(tmp_dir, name), route_seed(seed, town, index),
+                    route_seed(seed, town), frames_per_route, lidar, bar,
+                    **world_kwargs)
+                routes.append(SyntheticRoute(osp.join(town_dir, name),
+                                             route.poses))
+                bar.set_postfix_str(f'route {len(routes)}/'
+                                    f'{len(towns) * num_routes}')
     bar.close()
     print_log(f'wrote {len(routes)} synthetic routes × {frames_per_route} '
               f'frames to {out_dir}', 'current')
