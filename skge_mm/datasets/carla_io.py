@@ -17,6 +17,7 @@ from typing import Any, Dict, Optional, Tuple
 import cv2
 import numpy as np
 
+from skge_mm.structures.carla_classes import MAX_SEG_TAG
 from skge_mm.utils.errors import ExpectedError
 
 #: CARLA depth code: metres = (R + 256 G + 65536 B) / (256^3 - 1) * 1000
@@ -185,8 +186,23 @@ def read_depth(path: str, rounding: str = 'float32') -> np.ndarray:
 
 
 def read_seg(path: str) -> np.ndarray:
-    """Seg PNG (mode 'L') → uint8 [H, W] raw tags."""
-    return read_png(path, PNG_GREY)
+    """Seg PNG (mode 'L') → uint8 [H, W] raw tags 0..``MAX_SEG_TAG`` (27).
+
+    Raises:
+        CarlaDataError: as :func:`read_png`, or a tag outside the class
+            table (field ``'tags'``, reason ``'seg tag outside the class
+            table'``, naming the first such tag and its pixel).
+    """
+    tags = read_png(path, PNG_GREY)
+    bad = tags > MAX_SEG_TAG
+    if bad.any():
+        row, col = (int(i) for i in np.argwhere(bad)[0])
+        raise CarlaDataError(
+            path, 'tags', 'seg tag outside the class table',
+            f'tag {int(tags[row, col])} at row {row}, column {col} '
+            f'({int(bad.sum())} pixels); tags are 0..{MAX_SEG_TAG} '
+            '(docs/data.md#file-formats)')
+    return tags
 
 
 def write_png(path: str, img: np.ndarray, compression: int = 1) -> None:

@@ -10,6 +10,7 @@ from mmseg.registry import DATASETS
 
 from ..structures import CARLA_CLASSES, CARLA_PALETTE
 from .carla_io import CarlaDataError
+from .drive_continuity import drive_breaks
 from .ego_frame import to_ego_frame
 from .route_index import (MEASUREMENTS, Problem, RouteIndexer, RouteRecord,
                           scan_folder)
@@ -71,7 +72,11 @@ class CarlaTransFuserDataset(BaseDataset):
     missing / unreadable / wrongly sized file, a symlink loop, a missing JSON
     key, a value of the wrong type, NaN, not finite in float32 or outside
     its physical range, and routes shorter than the horizon are left out
-    while indexing, with one summary log; a file found corrupt when loading
+    while indexing, with one summary log; so are the samples whose waypoint
+    window crosses a break between two drives (a step or heading change
+    between consecutive frames no drive makes,
+    :mod:`~skge_mm.datasets.drive_continuity`); a file found corrupt (a seg
+    tag outside the class table, too) when loading
     makes :meth:`prepare_data` return None (mmengine then fetches another
     sample; in test mode the next one) and is logged once. Strict: the first
     problem raises :class:`CarlaDataError` naming the file and the field.
@@ -184,6 +189,13 @@ class CarlaTransFuserDataset(BaseDataset):
         for problems in record.problems:
             for problem in problems:
                 self._problem(summary, problem)
+        breaks = set()
+        for frame, field, detail in drive_breaks(record.frames,
+                                                 record.measurements):
+            self._problem(summary, Problem(
+                'drive break', indexer.frame_path(record.name, MEASUREMENTS,
+                                                  frame), field, detail))
+            breaks.add(frame)
         summary.nan_theta += sum(bool(m and m.get('theta_was_nan'))
                                  for m in record.measurements)
         meas = dict(zip(record.frames, record.measurements))
@@ -194,7 +206,8 @@ class CarlaTransFuserDataset(BaseDataset):
             if frame < 1 or frame + self.pred_len + 1 not in meas:
                 continue
             future = range(frame + 1, frame + self.pred_len + 1)
-            if problems or any(meas.get(k) is None for k in future):
+            if problems or any(meas.get(k) is None or k in breaks
+                               for k in future):
                 summary.dropped += 1
                 continue
             samples.append(self._sample(indexer, town, record.name, meas,

@@ -23,3 +23,7 @@ CARLA_PALETTE = (
 
 #: extra recorder tags and the base tag each one refines
 EXTRA_TAG_BASE = {23: 18, 24: 18, 25: 18, 26: 12, 27: 6}
+
+#: the highest tag a seg file may hold (the class table is 0..27); any
+#: other value is bad data (docs/data.md#bad-data)
+MAX_SEG_TAG = max(EXTRA_TAG_BASE)
