@@ -200,7 +200,8 @@ def read_seg(path: str) -> np.ndarray:
         raise CarlaDataError(
             path, 'tags', 'seg tag outside the class table',
             f'tag {int(tags[row, col])} at row {row}, column {col} '
-            f'({int(bad.sum())} pixels); tags are 0..{MAX_SEG_TAG} '
+            f'({int(bad.sum())} pixel(s) above {MAX_SEG_TAG}); tags are '
+            f'0..{MAX_SEG_TAG} '
             '(docs/data.md#file-formats)')
     return tags
 
