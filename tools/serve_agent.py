@@ -39,7 +39,6 @@ from typing import Any, Dict, List, Optional, Tuple
 
 from skge_mm.agents.control_fusion import DEFAULT_FUSION_MODE
 from skge_mm.utils import cli
-from skge_mm.utils.arg_types import tcp_port
 
 #: default TCP port (the thin agent's default too)
 DEFAULT_PORT = 8765
@@ -69,7 +68,7 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
                         help='address to listen on (default 127.0.0.1; one '
                         'that other machines reach needs --allow-remote and '
                         '--token-file)')
-    parser.add_argument('--port', type=tcp_port, default=DEFAULT_PORT,
+    parser.add_argument('--port', type=cli.tcp_port, default=DEFAULT_PORT,
                         help=f'TCP port (default {DEFAULT_PORT}; 0: a free '
                         'one, see --port-file)')
     parser.add_argument('--port-file',

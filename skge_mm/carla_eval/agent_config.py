@@ -6,11 +6,9 @@ the thin remote agent's JSON (where its model server listens, and the
 run's session token; only its owner may read it, see
 :func:`write_private`).
 """
-import contextlib
 import json
-import os
 import os.path as osp
-from typing import Dict, Iterator, Optional
+from typing import Dict, Optional
 
 from skge_mm.utils.atomic_write import atomic_write
 from .errors import CarlaRunError
@@ -21,22 +19,10 @@ def _write_json(path: str, values: Dict) -> str:
     return path
 
 
-@contextlib.contextmanager
-def _owner_only() -> Iterator[None]:
-    """Files (and folders) created meanwhile get mode 600 (700): the
-    process's umask is 077 (single-threaded callers: it is per process)."""
-    old = os.umask(0o077)
-    try:
-        yield
-    finally:
-        os.umask(old)
-
-
 def write_private(path: str, text: str) -> str:
     """Write ``text`` atomically to a file only its owner may read or
     write (mode 600 from the start: it holds a secret)."""
-    with _owner_only():
-        atomic_write(path, text)
+    atomic_write(path, text, mode=0o600)
     return path
 
 

@@ -7,7 +7,8 @@ from skge_mm.utils.lazy_exports import lazy_exports
 
 __getattr__, __all__ = lazy_exports(__name__, {
     '.carla_classes': [
-        'CARLA_CLASSES', 'CARLA_PALETTE', 'EXTRA_TAG_BASE', 'NUM_SEG_CLASSES'],
+        'CARLA_CLASSES', 'CARLA_PALETTE', 'EXTRA_TAG_BASE', 'MAX_SEG_TAG',
+        'NUM_SEG_CLASSES'],
     '.driving_data_sample': [
         'DrivingDataSample'],
     '.driving_targets': [

@@ -18,7 +18,7 @@ import os
 import os.path as osp
 import re
 import shutil
-from typing import Iterator, List, Union
+from typing import Iterator, List, Optional, Union
 
 #: ``.<name>.<pid>.tmp`` or ``.<stem>.<pid>.tmp<ext>``: a file being written
 TMP_NAME = re.compile(r'^\.(?P<name>.+)\.(?P<pid>\d+)\.tmp(?P<ext>\.[^.]*)?$')
@@ -47,10 +47,12 @@ def _tmp_path(path: str, keep_ext: bool) -> str:
 
 
 def atomic_write(path: str, data: Union[bytes, str],
-                 encoding: str = 'utf-8') -> None:
+                 encoding: str = 'utf-8', mode: Optional[int] = None) -> None:
     """Write ``data`` (bytes, or text in ``encoding``) to ``path`` atomically.
 
-    Creates the folder if needed.
+    Creates the folder if needed. ``mode`` (e.g. ``0o600`` for a secret):
+    the file's permissions from its creation on, whatever the umask; None
+    keeps ``open``'s default.
     """
     if isinstance(data, str):
         data = data.encode(encoding)
@@ -58,7 +60,13 @@ def atomic_write(path: str, data: Union[bytes, str],
     os.makedirs(folder, exist_ok=True)
     tmp = _tmp_path(path, keep_ext=False)
     try:
-        with open(tmp, 'wb') as f:
+        if mode is None:
+            f = open(tmp, 'wb')
+        else:
+            f = os.fdopen(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL,
+                                  mode), 'wb')
+            os.chmod(tmp, mode)  # the umask may have narrowed it further
+        with f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())

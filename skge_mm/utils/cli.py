@@ -81,7 +81,7 @@ from typing import Callable, Dict, List, Optional
 # the tools' one module: what they use of the modules below, re-exported
 from .arg_types import (finite_float, fraction,  # noqa: F401
                         non_negative_float, non_negative_int, positive_float,
-                        positive_int)
+                        positive_int, tcp_port)
 from .atomic_write import atomic_output  # noqa: F401
 from .errors import (EXIT_CODE, CLIError, CLIKeyError,  # noqa: F401
                      ExpectedError, first_sentence, one_line)

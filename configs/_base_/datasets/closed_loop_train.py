@@ -7,6 +7,8 @@
 #       --towns Synth31_short Synth32_short Synth33_short Synth34_short \
 #       Synth35_short Synth36_short Synth37_short Synth38_short \
 #       Synth39_short --routes 2 --frames 50 --seed 0 --no-lidar --physics
+# (a second run into the same folder needs --overwrite, which replaces each
+# town whole)
 # then read by the same loader as the real data (./x13_carla.py, whose
 # pipeline, loaders and evaluators this keeps): train on Synth31-38,
 # validate and test on Synth39; train batch 4.

@@ -2,7 +2,9 @@
 
 See docs/carla.md#model-server. ``remote_agent.py`` is the file the
 leaderboard loads (``--agent``); ``remote_protocol.py`` the framing shared
-with the model server (``skge_mm.agents.agent_server``). Both use only the
+with the model server (``skge_mm.agents.agent_server``);
+``remote_session.py`` the session token and the sensor-rig comparison
+both sides use. All three use only the
 standard library and numpy, and the Python 3.7 grammar, so this package
 never imports the rest of skge_mm.
 """
