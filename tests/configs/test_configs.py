@@ -234,14 +234,18 @@ def test_config_builds_and_trains_one_step(path):
 
 
 def test_metafile_lists_every_config():
-    meta = yaml.safe_load((REPO / 'configs/skge/metafile.yaml').read_text())
-    listed = {m['Config'] for m in meta['Models']}
+    """The model index (one metafile per config folder) lists every config
+    (tests/configs/test_metafile.py checks the entries)."""
+    index = yaml.safe_load((REPO / 'model-index.yml').read_text())
+    models = [m for path in index['Import']
+              for m in yaml.safe_load((REPO / path).read_text())['Models']]
+    listed = {m['Config'] for m in models}
     on_disk = {str(p.relative_to(REPO)) for p in MODEL_CONFIGS}
     assert listed == on_disk
-    for model in meta['Models']:  # the data each entry trains on
+    for model in models:  # the data each entry trains on
         real = Path(model['Config']).stem in {*REAL_DATA_TWINS,
                                               *AUTHORS_CONFIGS}
-        data = model['Metadata']['Training_Data']
+        data = model['Metadata']['Training Data']
         assert data.startswith('TransFuser-2021' if real else 'built-in'), (
             model['Name'], data)
     readme = (REPO / 'configs/skge/README.md').read_text()
