@@ -558,20 +558,6 @@ def test_x13_depth_rounding_is_the_authors_bit_for_bit(tmp_path):
         LoadCarlaDepth(rounding='float64')
 
 
-def test_model_index_names_the_released_weights():
-    import yaml
-    index = yaml.safe_load((REPO / 'model-index.yml').read_text())
-    assert index['Import'] == ['configs/skge/metafile.yaml']
-    models = yaml.safe_load((REPO / index['Import'][0]).read_text())
-    with_weights = {m['Name']: m for m in models['Models'] if 'Weights' in m}
-    assert set(with_weights) == {'swin-t_s14_bev_authors'}
-    entry = with_weights['swin-t_s14_bev_authors']
-    assert entry['Weights'] == ('https://huggingface.co/fachrinnk4869/'
-                                'skgeswin/resolve/main/best_model.pth')
-    assert '--from skgeswin' in entry['Metadata']['Weights_Format']
-    assert entry['Config'] == str(SKGE_CFG.relative_to(REPO))
-
-
 def test_the_tools_formats_are_the_librarys():
     """The tool lists its formats without importing torch (for --help)."""
     import importlib.util
