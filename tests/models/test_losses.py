@@ -34,3 +34,15 @@ def test_l1_hand_value():
     pred = torch.tensor([[1.0, -2.0], [0.5, 0.0]])
     target = torch.tensor([[0.0, 0.0], [0.5, 1.0]])
     assert l1(pred, target).item() == pytest.approx(0.5 * (1 + 2 + 0 + 1) / 4)
+
+
+def test_bce_dice_non_finite_probabilities_give_nan_not_an_error():
+    """NonFiniteGuardHook then skips the step (docs/reliability.md)."""
+    loss = MODELS.build(dict(type='BCEDiceLoss'))
+    target = torch.tensor([[[[1, 0]], [[0, 1]]]])
+    for bad in (math.nan, math.inf):
+        pred = torch.tensor([[[[0.9, bad]], [[0.5, 0.6]]]],
+                            requires_grad=True)
+        value = loss(pred, target)
+        assert math.isnan(value.item())
+        value.backward()  # no error; the guard drops the step anyway

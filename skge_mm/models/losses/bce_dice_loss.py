@@ -1,4 +1,7 @@
 """x13's segmentation loss on probabilities (docs/training.md#losses)."""
+import math
+
+import torch
 import torch.nn.functional as F
 from mmseg.registry import MODELS
 from torch import Tensor, nn
@@ -19,6 +22,12 @@ class BCEDiceLoss(nn.Module):
 
     Inputs: ``pred`` float ``[B, C, H, W]`` in [0, 1]; ``target`` of the
     same shape, 0/1 (any dtype). Returns a scalar.
+
+    A NaN / inf in ``pred`` (a diverged model) gives a NaN loss, not the
+    exception (CPU) or device assert (CUDA) of ``binary_cross_entropy``,
+    so ``NonFiniteGuardHook`` handles the step as a non-finite loss
+    (docs/reliability.md#training-guard). No host sync: the check is a
+    tensor ``where``.
     """
 
     def __init__(self, smooth: float = 1e-7, loss_weight: float = 1.0) -> None:
@@ -32,7 +41,10 @@ class BCEDiceLoss(nn.Module):
             raise ValueError(f'BCEDiceLoss: pred {tuple(pred.shape)} and '
                              f'target {tuple(target.shape)} differ')
         target = target.to(pred)
+        finite = torch.isfinite(pred)
+        pred = pred.masked_fill(~finite, 0.5)  # only read if all finite
         bce = F.binary_cross_entropy(pred, target)
         dice = (2 * (pred * target).sum() + self.smooth) / (
             pred.sum() + target.sum() + self.smooth)
-        return self.loss_weight * (bce + 1 - dice)
+        loss = self.loss_weight * (bce + 1 - dice)
+        return torch.where(finite.all(), loss, loss.new_tensor(math.nan))
