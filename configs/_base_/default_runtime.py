@@ -21,6 +21,13 @@ default_hooks = dict(
     sampler_seed=dict(type='DistSamplerSeedHook'),
     # random states in checkpoints: exact --resume (docs/training.md#resume)
     exact_resume=dict(type='ExactResumeHook'),
+    # a NaN / inf loss or gradient skips the step (naming the batch's
+    # samples), 10 in a row stop the run; non-finite weights are never
+    # saved (docs/reliability.md#training-guard). A default hook, so a
+    # config that replaces custom_hooks keeps it; tune it with
+    # default_hooks = dict(nonfinite_guard=dict(action='stop')).
+    nonfinite_guard=dict(type='NonFiniteGuardHook', action='skip',
+                         max_consecutive_skips=10),
 )
 # PlainCheckpointHook keeps checkpoints loadable with weights_only=True
 # (see skge_mm/engine/plain_checkpoint.py); keep it when overriding.

@@ -19,6 +19,7 @@ import skge_mm.engine.hooks.nonfinite_guard_hook as guard_module
 from skge_mm.engine import MGNBalancer
 from skge_mm.engine.hooks import NonFiniteError, NonFiniteGuardHook
 from skge_mm.structures import DrivingDataSample
+from skge_mm.utils.errors import CLIError
 
 ROUTE = 'routes_toy_00'
 
@@ -216,9 +217,19 @@ def test_bad_settings(kwargs, match):
         NonFiniteGuardHook(**kwargs)
 
 
-def test_schedule_config_has_the_guard():
+def test_the_schedule_gets_the_runtime_guard():
+    """In default_hooks (every config; tests/engine/test_faults_training.py
+    checks them all), with the schedule's settings."""
     from mmengine.config import Config
     cfg = Config.fromfile('configs/_base_/schedules/x13_plateau.py')
-    hooks = [h for h in cfg.custom_hooks if h['type'] == 'NonFiniteGuardHook']
-    assert hooks == [dict(type='NonFiniteGuardHook', action='skip',
-                          max_consecutive_skips=10)]
+    assert cfg.default_hooks.nonfinite_guard == dict(
+        type='NonFiniteGuardHook', action='skip', max_consecutive_skips=10)
+    assert not [h for h in cfg.custom_hooks
+                if h['type'] == 'NonFiniteGuardHook']
+
+
+def test_a_second_guard_is_refused(tmp_path):
+    runner = make_runner(tmp_path, {}, epochs=1)
+    runner.register_hook(dict(type='NonFiniteGuardHook'))
+    with pytest.raises(CLIError, match='registered 2 times'):
+        runner.train()

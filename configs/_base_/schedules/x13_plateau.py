@@ -39,10 +39,7 @@ default_hooks = dict(
 # a list replaces the runtime's: PlainCheckpointHook is listed again
 custom_hooks = [
     dict(type='PlainCheckpointHook'),
-    # a NaN / inf loss or gradient skips the step (naming the batch's
-    # samples), 10 in a row stop the run; non-finite weights are never saved
-    # (docs/reliability.md#bad-input)
-    dict(type='NonFiniteGuardHook', action='skip', max_consecutive_skips=10),
+    # (NonFiniteGuardHook is in the runtime's default_hooks)
     # one picture per 50 validation batches: WORK_DIR/vis/epoch_<e>/
     dict(type='DrivingVisualizationHook', interval=50),
     dict(

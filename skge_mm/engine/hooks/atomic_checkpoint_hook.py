@@ -10,6 +10,7 @@ from mmseg.registry import HOOKS
 
 from skge_mm.utils.atomic_write import atomic_write, remove_stale_tmp_files
 from ..resume_discovery import find_resume_checkpoint, write_last_checkpoint
+from .nonfinite_guard_hook import NonFiniteGuardHook, check_checkpoint_finite
 
 #: the file backend that writes through a temporary file and a rename
 ATOMIC_BACKEND = dict(backend='skge_atomic_local')
@@ -71,12 +72,23 @@ class AtomicCheckpointHook(CheckpointHook):
       from is chosen in ``before_run`` by ``find_resume_checkpoint``: the
       latest, or the newest loadable one when the latest is truncated or
       corrupt (logged as a warning). When checkpoints exist but none
-      loads, training stops with ``ResumeError``.
+      loads, training stops with ``ResumeError``;
+    * a checkpoint whose weights or optimizer state are not finite is never
+      written: the runner's ``NonFiniteGuardHook`` refuses it (every config
+      has one, in ``default_hooks``), and in a runner without one this
+      hook does (:func:`check_checkpoint_finite`): the run stops with
+      ``NonFiniteError`` naming the first bad tensor, the earlier
+      checkpoints are kept (docs/reliability.md#training-guard).
     """
+
+    #: whether this hook checks the tensors itself (no guard in the runner)
+    _check_finite = True
 
     def before_run(self, runner) -> None:
         """Choose the checkpoint ``resume=True`` continues from."""
         super().before_run(runner)
+        self._check_finite = not any(
+            isinstance(h, NonFiniteGuardHook) for h in runner.hooks)
         if not getattr(runner, '_resume', False) or getattr(
                 runner, '_load_from', None) is not None:
             return
@@ -89,6 +101,11 @@ class AtomicCheckpointHook(CheckpointHook):
             runner.logger.warning(note)
         if choice.path is not None:
             runner._load_from = choice.path
+
+    def before_save_checkpoint(self, runner, checkpoint: dict) -> None:
+        """Refuse non-finite tensors when no NonFiniteGuardHook does."""
+        if self._check_finite:
+            check_checkpoint_finite(checkpoint, 'AtomicCheckpointHook')
 
     def before_train(self, runner) -> None:
         """Use the atomic backend locally; rebase restored best paths."""

@@ -1,9 +1,11 @@
 """Guard against non-finite losses, gradients and checkpoint weights.
 
-See docs/reliability.md#bad-input and docs/training.md#mgn.
+In ``default_hooks`` of ``configs/_base_/default_runtime.py`` (key
+``nonfinite_guard``), so every config has it. See
+docs/reliability.md#training-guard and docs/training.md#mgn.
 """
 import logging
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Tuple
 
 import torch
 from mmengine import dist
@@ -14,13 +16,24 @@ from mmengine.optim import OptimWrapperDict
 from mmseg.registry import HOOKS
 from torch import Tensor, nn
 
+from skge_mm.utils.errors import CLIError, ExpectedError
+from ..non_finite import (checkpoint_tensors, describe_non_finite,
+                          non_finite_entries)
+
 GUARD_ACTIONS = ('skip', 'stop')
-#: at most this many sample names in one message
+#: at most this many sample / tensor names in one message
 _MAX_NAMED = 8
+#: what a stopped run's message ends with
+_HINT = ('lower the learning rate or check the named samples '
+         '(docs/reliability.md#training-guard)')
 
 
-class NonFiniteError(RuntimeError):
-    """A training step or a checkpoint holds a value that is not finite."""
+class NonFiniteError(ExpectedError, RuntimeError):
+    """A training step or a checkpoint holds a value that is not finite.
+
+    An expected failure (tools/train.py prints it as one line and exits
+    with status 2): ``NonFiniteGuardHook: <what>``.
+    """
 
 
 def _sample_name(sample) -> str:
@@ -41,23 +54,34 @@ def _tensors(value) -> List[Tensor]:
     return []
 
 
-def non_finite_entries(tensors: Dict[str, Tensor]) -> List[str]:
-    """Names of the floating-point tensors that hold a NaN or an inf."""
-    named = [(k, v) for k, v in tensors.items()
-             if isinstance(v, Tensor) and v.is_floating_point()]
-    if not named:
-        return []
-    # fast path: a sum is finite only if every element is (an inf or NaN
-    # makes it inf or NaN); a non-finite sum may also be an overflow of
-    # huge finite values, so those tensors are checked element-wise
-    sums = [v.sum(dtype=torch.promote_types(v.dtype, torch.float32))
-            for _, v in named]
-    if len({s.device for s in sums}) == 1:  # one host sync, not one each
-        finite = torch.isfinite(torch.stack(sums)).tolist()
-    else:
-        finite = [bool(torch.isfinite(s)) for s in sums]
-    return [k for (k, v), ok in zip(named, finite)
-            if not ok and not bool(torch.isfinite(v).all())]
+def _stop(where: str, what: str) -> NonFiniteError:
+    """The error that stops the run, logged first (the work dir's log)."""
+    print_log(f'{where}: {what}', logger='current', level=logging.ERROR)
+    return NonFiniteError(where, what)
+
+
+def check_checkpoint_finite(checkpoint: dict,
+                            where: str = 'NonFiniteGuardHook') -> None:
+    """Refuse a checkpoint dict whose weights or optimizer state are not
+    finite (``state_dict``, ``ema_state_dict``, optimizer moments).
+
+    Raises:
+        NonFiniteError: naming the first tensor (how many of its values are
+            NaN / inf) and up to 8 in all; logged as an error first.
+    """
+    tensors = checkpoint_tensors(checkpoint)
+    bad = non_finite_entries(tensors)
+    if not bad:
+        return
+    meta = checkpoint.get('meta') or {}
+    shown = ', '.join([describe_non_finite(bad[0], tensors[bad[0]])] +
+                      bad[1:_MAX_NAMED])
+    raise _stop(where, (
+        f"refusing to save the checkpoint of epoch {meta.get('epoch', '?')} "
+        f"/ iter {meta.get('iter', '?')}: {len(bad)} of {len(tensors)} "
+        f'tensors are not finite ({shown}'
+        f'{", ..." if len(bad) > _MAX_NAMED else ""}); the earlier '
+        f'checkpoints are kept; {_HINT}'))
 
 
 @HOOKS.register_module()
@@ -78,7 +102,11 @@ class NonFiniteGuardHook(Hook):
       tensor of ``state_dict`` (and ``ema_state_dict``, optimizer state) is
       checked; a non-finite one makes the save fail with
       :class:`NonFiniteError` naming the first tensors, so the previous
-      checkpoints stay as they are.
+      checkpoints stay as they are (:func:`check_checkpoint_finite`).
+
+    A loss that cannot take a non-finite input (``BCEDiceLoss`` on NaN
+    probabilities) returns NaN instead of raising, so such a step is a
+    non-finite loss here too.
 
     A bad step is handled by ``action``: ``'skip'`` drops the gradients
     (the optimizer then changes no parameter and no moment), restores the
@@ -88,6 +116,13 @@ class NonFiniteGuardHook(Hook):
     batch's samples (``route frame N`` from their metainfo); ``'stop'``
     raises :class:`NonFiniteError` with the same message. After
     ``max_consecutive_skips`` skipped steps in a row the run stops too.
+    Every stop is logged as an error, then raised (an expected failure:
+    tools/train.py prints one line and exits with status 2).
+
+    One guard per runner: a second one (e.g. a config that lists it in
+    ``custom_hooks`` as well) is refused in ``before_train``; configs tune
+    the one in ``default_hooks``:
+    ``default_hooks = dict(nonfinite_guard=dict(action='stop'))``.
 
     Counters: :attr:`skipped_steps`, :attr:`last_reason`.
 
@@ -132,6 +167,15 @@ class NonFiniteGuardHook(Hook):
 
     # -- set-up --------------------------------------------------------------
     def before_train(self, runner) -> None:
+        guards = [h for h in runner.hooks
+                  if isinstance(h, NonFiniteGuardHook)]
+        if len(guards) > 1:
+            raise CLIError('custom_hooks', (
+                f'NonFiniteGuardHook is registered {len(guards)} times; it '
+                'is in default_hooks (nonfinite_guard) of '
+                'configs/_base_/default_runtime.py: set its options there '
+                "(default_hooks = dict(nonfinite_guard=dict(action='stop'))) "
+                'and remove it from custom_hooks'))
         model = runner.model.module if is_model_wrapper(runner.model) \
             else runner.model
         self._model = model
@@ -233,18 +277,19 @@ class NonFiniteGuardHook(Hook):
                          'non-finite gradient (on another rank)')
         self._skip_reason = ' and '.join(parts)
         if self.action == 'stop':
-            raise NonFiniteError(self._message('stops the run'))
+            raise _stop(*self._message(f'stops the run; {_HINT}'))
         for p in params:  # the optimizer skips parameters without a grad
             p.grad = None
 
-    def _message(self, what: str) -> str:
+    def _message(self, what: str) -> Tuple[str, str]:
+        """``(where, what)`` of a bad step's message."""
         names = list(dict.fromkeys(self._names))
         shown = ', '.join(names[:_MAX_NAMED])
         if len(names) > _MAX_NAMED:
             shown += f', ... ({len(names) - _MAX_NAMED} more)'
-        return (f'NonFiniteGuardHook: {self._skip_reason} at iter '
-                f'{self._iter + 1}; batch samples: {shown or "unknown"}; '
-                f"action '{self.action}' {what}")
+        return 'NonFiniteGuardHook', (
+            f'{self._skip_reason} at iter {self._iter + 1}; batch samples: '
+            f"{shown or 'unknown'}; action '{self.action}' {what}")
 
     def after_train_iter(self, runner, batch_idx: int, data_batch=None,
                          outputs=None) -> None:
@@ -258,7 +303,7 @@ class NonFiniteGuardHook(Hook):
             self._skip_reason = 'non-finite loss (' + ', '.join(
                 self._bad_loss) + ')'
             if self.action == 'stop':
-                raise NonFiniteError(self._message('stops the run'))
+                raise _stop(*self._message(f'stops the run; {_HINT}'))
         if self._skip_reason is not None:
             self._restore()
             self.skipped_steps += 1
@@ -266,12 +311,12 @@ class NonFiniteGuardHook(Hook):
             self.last_reason = self._skip_reason
             limit = self.max_consecutive_skips
             if limit is not None and self.consecutive_skips >= limit:
-                raise NonFiniteError(self._message(
+                raise _stop(*self._message(
                     f'skipped {self.consecutive_skips} steps in a row '
-                    '(max_consecutive_skips): stopping the run'))
-            print_log(self._message('skipped the step (no parameter, '
-                                    'moment or task weight changed)'),
-                      logger='current', level=logging.WARNING)
+                    f'(max_consecutive_skips): stopping the run; {_HINT}'))
+            print_log(': '.join(self._message(
+                'skipped the step (no parameter, moment or task weight '
+                'changed)')), logger='current', level=logging.WARNING)
         else:
             self.consecutive_skips = 0
             bad = non_finite_entries(self._state())
@@ -286,33 +331,5 @@ class NonFiniteGuardHook(Hook):
 
     # -- checkpoints ---------------------------------------------------------
     def before_save_checkpoint(self, runner, checkpoint: dict) -> None:
-        if not self.check_checkpoints:
-            return
-        bad, total = [], 0
-        for part in ('state_dict', 'ema_state_dict'):
-            tensors = checkpoint.get(part) or {}
-            total += len(tensors)
-            bad += [f'{part}.{k}' for k in non_finite_entries(dict(tensors))]
-        optimizer = checkpoint.get('optimizer') or {}
-        for key, state in _optimizer_states(optimizer):
-            total += len(state)
-            bad += [f'optimizer.{key}.{k}'
-                    for k in non_finite_entries(state)]
-        if bad:
-            meta = checkpoint.get('meta') or {}
-            shown = ', '.join(bad[:_MAX_NAMED])
-            raise NonFiniteError(
-                f'NonFiniteGuardHook: refusing to save the checkpoint of '
-                f"epoch {meta.get('epoch', '?')} / iter "
-                f"{meta.get('iter', '?')}: {len(bad)} of {total} tensors "
-                f'are not finite ({shown}{", ..." if len(bad) > 8 else ""})')
-
-
-def _optimizer_states(optimizer: dict) -> Sequence:
-    """``(name, {key: tensor})`` per parameter state of optimizer dicts."""
-    if 'state' not in optimizer:  # OptimWrapperDict: one dict per name
-        return [(f'{name}.{k}', s) for name, sub in optimizer.items()
-                if isinstance(sub, dict)
-                for k, s in _optimizer_states(sub)]
-    return [(str(k), s) for k, s in optimizer['state'].items()
-            if isinstance(s, dict)]
+        if self.check_checkpoints:
+            check_checkpoint_finite(checkpoint)
