@@ -9,7 +9,10 @@ checkpoints, ``tools/convert_swin.py`` for Swin weights of the other library
 (docs/cross_library.md#weight-conversion). ``tools/test.py``,
 ``tools/visualize.py`` and the driving agent load their checkpoints this way,
 so a checkpoint of another architecture is an error, not the metrics of a
-mostly random model.
+mostly random model. A checkpoint whose weights hold a NaN or an inf (a
+diverged training) is refused when it is read, by the converters
+(``tools/convert_checkpoint.py``, ``tools/convert_swin.py``) too
+(docs/reliability.md#training-guard).
 
 Example::
 
@@ -23,6 +26,8 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 from torch import Tensor, nn
 
+from skge_mm.engine.non_finite import (checkpoint_tensors, describe_non_finite,
+                                       non_finite_entries)
 from skge_mm.utils.errors import ExpectedError
 from skge_mm.utils.safe_checkpoint_load import (CorruptCheckpointError,
                                                 UnsafeCheckpointError,
@@ -66,7 +71,10 @@ def read_checkpoint(path: str) -> dict:
     Raises:
         CheckpointLoadError: the file is missing, not a readable file,
             truncated or corrupt, refused as unsafe (its pickle could run
-            code, docs/reliability.md#checkpoints) or not a dict.
+            code, docs/reliability.md#checkpoints), not a dict, or its
+            weights (``state_dict``, ``ema_state_dict``, ``model`` or a bare
+            state dict) hold a NaN / inf: the message names the first such
+            tensor.
     """
     if not osp.exists(path):
         raise CheckpointLoadError(path, 'checkpoint file not found')
@@ -88,6 +96,14 @@ def read_checkpoint(path: str) -> dict:
     if not isinstance(loaded, dict):
         raise CheckpointLoadError(
             path, f'holds a {type(loaded).__name__}, not a checkpoint dict')
+    weights = checkpoint_tensors(loaded, optimizer=False)
+    bad = non_finite_entries(weights)
+    if bad:
+        first = describe_non_finite(bad[0], weights[bad[0]])
+        more = f' and {len(bad) - 1} more tensors' if len(bad) > 1 else ''
+        raise CheckpointLoadError(path, (
+            f'weights not finite: {first}{more}; the training diverged: '
+            'use an earlier checkpoint'))
     return loaded
 
 
