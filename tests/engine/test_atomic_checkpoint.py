@@ -5,7 +5,6 @@ import errno
 import importlib.util
 import io
 import logging
-import multiprocessing
 import os
 import shutil
 import signal
@@ -261,42 +260,8 @@ def test_a_killed_holder_does_not_block_the_next(tmp_path):
             'ended without releasing') in log
 
 
-def _race(work, start, done, results):
-    """One of the racers: try the lock once, hold it until ``done``."""
-    start.wait(timeout=10)
-    try:
-        lock = WorkDirLock(work).acquire()
-    except WorkDirLockedError as err:
-        results.put(('refused', str(err)))
-        return
-    results.put(('held', os.getpid()))
-    done.wait(timeout=10)
-    lock.release()
-
-
-def test_six_racers_one_holder(tmp_path):
-    work = str(tmp_path / 'work')
-    ctx = multiprocessing.get_context('fork')  # no re-import: fast
-    start, done, results = ctx.Event(), ctx.Event(), ctx.Queue()
-    racers = [ctx.Process(target=_race, args=(work, start, done, results))
-              for _ in range(6)]
-    for racer in racers:
-        racer.start()
-    start.set()
-    try:
-        outcomes = [results.get(timeout=10) for _ in racers]
-    finally:
-        done.set()
-        for racer in racers:
-            racer.join(timeout=10)
-            if racer.is_alive():
-                racer.kill()
-    kinds = sorted(kind for kind, _ in outcomes)
-    assert kinds == ['held'] + ['refused'] * 5
-    # a racer refused before the winner wrote its info says 'pid ?'
-    assert all(text.startswith(f'{work}: another training (pid ')
-               for kind, text in outcomes if kind == 'refused')
-    assert all(racer.exitcode == 0 for racer in racers)
+# the race of six trainings for one (stale) lock and a second training
+# with a stray RANK=1: tests/engine/test_faults_training.py (fault suite)
 
 
 def test_the_lock_is_taken_by_rank_zero_only(monkeypatch):
