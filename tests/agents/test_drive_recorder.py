@@ -6,7 +6,6 @@ The agent drives frames of the shared sample route (as in
 tests/agents/test_agent_e2e.py) with the stand-in model; the seg / SDC BEV
 panels use a small stand-in agent whose model has a real ``SDCBEV``.
 """
-import importlib.util
 import json
 from pathlib import Path
 from types import SimpleNamespace
@@ -22,6 +21,7 @@ from skge_mm.agents.drive_recorder import DriveRecorder
 from skge_mm.agents.sensor_input import X13_SENSOR_IDS
 from skge_mm.models.view_transforms import SDCBEV
 from skge_mm.structures import NUM_SEG_CLASSES, DrivingDataSample
+from skge_mm.testing import load_tool
 from skge_mm.visualization import drive_video
 from skge_mm.visualization.drive_reading import (DriveFormatError, iter_ticks,
                                                  read_drive, read_tick,
@@ -46,10 +46,7 @@ def _env(tmp_path, monkeypatch):
 
 @pytest.fixture(scope='module')
 def tool():
-    spec = importlib.util.spec_from_file_location(
-        'render_drive_tool', REPO / 'tools' / 'render_drive.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_tool('render_drive')
     return module
 
 

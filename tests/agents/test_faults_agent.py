@@ -8,7 +8,6 @@ that leaves the controllers as they were (docs/reliability.md#agent-fail-safe).
 The bad-tick cases reuse the fault-injection file's check: the next good
 tick gives exactly what an agent that never saw the bad one gives.
 """
-import importlib.util
 import json
 import math
 from pathlib import Path
@@ -21,6 +20,7 @@ from test_fault_injection_agent import (GOOD, check_bad_tick, good_input,
 import skge_mm.agents.skge_agent as agent_module
 from skge_mm.agents import AgentSettings, RoadOption, load_agent_settings
 from skge_mm.datasets.route_planner import GPS_SCALE
+from skge_mm.testing import load_tool
 
 pytestmark = pytest.mark.fault
 
@@ -98,10 +98,7 @@ class ModelBuilt(Exception):
 
 
 def _serve_agent():
-    spec = importlib.util.spec_from_file_location(
-        'tool_serve_agent_faults', REPO / 'tools' / 'serve_agent.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_tool('serve_agent')
     return module
 
 

@@ -25,6 +25,7 @@ from skge_mm.agents.agent_server import AgentServer
 from skge_mm.agents.remote import remote_protocol as wire
 from skge_mm.agents.remote.remote_agent import HandshakeError, RemoteAgent
 from skge_mm.agents.served_agents import null_agent_factory
+from skge_mm.testing import load_tool
 
 pytestmark = pytest.mark.fault
 
@@ -342,11 +343,7 @@ def test_run_writes_a_fresh_private_token(tmp_path):
 
 
 def _serve_agent():
-    import importlib.util
-    spec = importlib.util.spec_from_file_location(
-        'tool_serve_agent_faults', REPO / 'tools' / 'serve_agent.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_tool('serve_agent')
     return module
 
 

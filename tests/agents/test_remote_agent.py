@@ -34,6 +34,7 @@ from skge_mm.agents.remote import remote_session
 from skge_mm.agents.remote.remote_agent import HandshakeError, RemoteAgent
 from skge_mm.agents.served_agents import (NullAgent, SKGEAgentFactory,
                                           null_agent_factory)
+from skge_mm.testing import load_tool
 
 REPO = Path(__file__).resolve().parents[2]
 REMOTE_DIR = REPO / 'skge_mm' / 'agents' / 'remote'
@@ -1007,11 +1008,7 @@ def test_an_exception_of_the_served_agent_is_an_error_reply(
 
 def _tool(name: str):
     """tools/<name>.py as a module."""
-    import importlib.util
-    spec = importlib.util.spec_from_file_location(
-        f'tool_{name}', REPO / 'tools' / f'{name}.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_tool(name)
     return module
 
 

@@ -7,7 +7,6 @@ the generator's sizes have limits (docs/data.md#bad-data,
 docs/data.md#built-in-world, docs/reliability.md#data).
 """
 import contextlib
-import importlib.util
 import io
 import json
 import math
@@ -29,6 +28,7 @@ from skge_mm.datasets import CarlaDataError
 from skge_mm.datasets.carla_io import read_seg, write_png
 from skge_mm.datasets.synthetic import make_synthetic_dataset
 from skge_mm.datasets.synthetic_carla_dataset import check_synthetic_options
+from skge_mm.testing import load_tool
 
 pytestmark = pytest.mark.fault
 
@@ -39,10 +39,7 @@ _STREAMS = []  # kept open for the loggers that hold them
 def run_tool(argv):
     """``(exit status, stderr text)`` of ``make_synthetic_data.main(argv)``
     run in this process."""
-    spec = importlib.util.spec_from_file_location(
-        'tool_make_synthetic_data', REPO / 'tools' / 'make_synthetic_data.py')
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
+    tool = load_tool('make_synthetic_data')
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         try:
@@ -112,6 +109,7 @@ def test_regenerated_data_never_mixes_drives(tmp_path, case, monkeypatch):
 KILLED_WRITER = r'''
 import os, signal, sys, time
 from skge_mm.utils.atomic_write import atomic_folder
+from skge_mm.testing import load_tool
 town, when = sys.argv[1], sys.argv[2]
 real_rename, renames = os.rename, []
 def rename(src, dst):

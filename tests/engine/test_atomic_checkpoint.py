@@ -2,7 +2,6 @@
 and one training per work dir (docs/reliability.md#checkpoints)."""
 import contextlib
 import errno
-import importlib.util
 import io
 import logging
 import os
@@ -25,6 +24,7 @@ from skge_mm.engine.resume_discovery import (ResumeError,
 from skge_mm.engine.work_dir_lock import (INFO_FILE, LOCK_FILE, WorkDirLock,
                                           WorkDirLockedError,
                                           takes_work_dir_lock)
+from skge_mm.testing import load_tool
 from skge_mm.utils.atomic_write import atomic_write
 from skge_mm.utils.safe_checkpoint_load import safe_torch_load
 
@@ -178,10 +178,7 @@ def test_resume_falls_back_to_the_newest_loadable(tmp_path):
 
 
 def _train_tool():
-    spec = importlib.util.spec_from_file_location('tool_train',
-                                                  REPO / 'tools/train.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_tool('train')
     return module
 
 

@@ -8,7 +8,6 @@ demo config (configs/demo/toy_waypoints.py) in this process, a few dozen
 iterations each. docs/reliability.md#training-guard describes the guard.
 """
 import contextlib
-import importlib.util
 import io
 import json
 import math
@@ -35,6 +34,7 @@ from skge_mm.engine.hooks import NonFiniteGuardHook
 from skge_mm.engine.work_dir_lock import (INFO_FILE, LOCK_FILE, WorkDirLock,
                                           WorkDirLockedError)
 from skge_mm.structures import DrivingDataSample
+from skge_mm.testing import load_tool
 from skge_mm.utils.safe_checkpoint_load import safe_torch_load
 
 pytestmark = pytest.mark.fault
@@ -52,10 +52,7 @@ _STREAMS = []  # kept open for the mmengine loggers that hold them
 def _tool(name):
     """``tools/<name>.py`` as a module (loaded once)."""
     if name not in _TOOLS:
-        spec = importlib.util.spec_from_file_location(
-            f'fault_tool_{name}', REPO / 'tools' / f'{name}.py')
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
+        module = load_tool(name)
         _TOOLS[name] = module
     return _TOOLS[name]
 

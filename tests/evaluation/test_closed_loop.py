@@ -20,6 +20,7 @@ from skge_mm.evaluation.closed_loop.routes import town
 from skge_mm.evaluation.leaderboard import (InfractionPenalties, parse_results,
                                             route_penalty)
 from skge_mm.structures.infractions import INFRACTIONS
+from skge_mm.testing import load_tool
 
 MAP_SEED = 101
 XYZ = r'\(x=-?[\d.]+, y=-?[\d.]+, z=0\.0\)'
@@ -305,19 +306,9 @@ def test_killed_run_resumes_at_the_next_route(tmp_path, monkeypatch):
 
 
 def test_cli_results_round_trip_and_bad_routes(tmp_path, capsys):
-    import importlib.util
     from pathlib import Path
-    tools = Path(__file__).resolve().parents[2] / 'tools'
-
-    def load(name):
-        spec = importlib.util.spec_from_file_location(name,
-                                                      tools / f'{name}.py')
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module
-
-    closed_loop, leaderboard = load('eval_closed_loop'), \
-        load('eval_leaderboard')
+    closed_loop, leaderboard = load_tool('eval_closed_loop'), \
+        load_tool('eval_leaderboard')
     path, _ = _tiny_file(tmp_path, 2)
     out = tmp_path / 'out'
     assert closed_loop.main(['--routes', path, '--agent', 'expert',
@@ -576,13 +567,9 @@ def test_recorded_waypoints_are_drawn_where_the_sdc_has_them():
 
 @pytest.mark.slow
 def test_make_route_sets_rewrites_the_tracked_set(tmp_path, capsys):
-    import importlib.util
     from pathlib import Path
     repo = Path(__file__).resolve().parents[2]
-    spec = importlib.util.spec_from_file_location(
-        'make_route_sets', repo / 'tools/make_route_sets.py')
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
+    tool = load_tool('make_route_sets')
     assert tool.main([str(tmp_path), '--sets', 'synth_short']) == 0
     assert (tmp_path / 'synth_short.xml').read_bytes() == \
         (repo / 'configs/routes/synth_short.xml').read_bytes()

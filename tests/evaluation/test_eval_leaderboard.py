@@ -1,11 +1,12 @@
 """tools/eval_leaderboard.py: JSON output, table output and exit codes."""
-import importlib.util
 import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from skge_mm.testing import load_tool
 
 TOOL = Path(__file__).resolve().parents[2] / 'tools' / 'eval_leaderboard.py'
 SUMMARY_KEYS = {'driving_score', 'route_completion', 'infraction_penalty',
@@ -14,10 +15,7 @@ SUMMARY_KEYS = {'driving_score', 'route_completion', 'infraction_penalty',
 
 @pytest.fixture(scope='module')
 def tool():
-    spec = importlib.util.spec_from_file_location('eval_leaderboard', TOOL)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_tool('eval_leaderboard')
 
 
 @pytest.fixture

@@ -8,7 +8,6 @@ and refuses a set-up that cannot work with one line and exit status 2
 traffic) and driven a few ticks only.
 """
 import functools
-import importlib.util
 import json
 import os
 import shutil
@@ -18,6 +17,7 @@ import pytest
 
 from skge_mm.evaluation.closed_loop import load_routes
 from skge_mm.evaluation.closed_loop import runner as R
+from skge_mm.testing import load_tool
 
 pytestmark = pytest.mark.fault
 
@@ -43,10 +43,7 @@ def _routes(path, ids=('10', '11'), **attrs):
 
 @pytest.fixture(scope='module')
 def tool():
-    spec = importlib.util.spec_from_file_location(
-        'eval_closed_loop', REPO / 'tools' / 'eval_closed_loop.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_tool('eval_closed_loop')
     return module
 
 

@@ -3,11 +3,12 @@ invariants are checked, each break is one line ``error: <file>: field
 `<path>`: <what>`` and exit status 2
 (docs/reliability.md#closed-loop-and-scorer).
 """
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
+
+from skge_mm.testing import load_tool
 
 pytestmark = pytest.mark.fault
 
@@ -17,10 +18,7 @@ REAL_FILE = 'transfuser_cvpr2021_sample_result.json'
 
 @pytest.fixture(scope='module')
 def tool():
-    spec = importlib.util.spec_from_file_location('eval_leaderboard', TOOL)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_tool('eval_leaderboard')
 
 
 def _record(index, rc=100.0, ip=0.8, ds=None):

@@ -6,7 +6,6 @@ the evaluator's option names, CARLA's Python 3.7 egg), and the commands
 are checked as printed by ``--dry-run``. A full run of the shell script
 uses a stand-in leaderboard_evaluator.py that writes results files.
 """
-import importlib.util
 import json
 import os
 import re
@@ -23,6 +22,7 @@ from skge_mm.agents.agent_settings import AgentSettings, load_agent_settings
 from skge_mm.evaluation import carla_merge
 from skge_mm.evaluation.closed_loop.statistics import record_keys
 from skge_mm.evaluation.leaderboard import compute_driving_score
+from skge_mm.testing import load_tool
 
 REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / 'tools' / 'run_carla_eval.sh'
@@ -38,10 +38,7 @@ LB2_EVALUATOR = ("parser.add_argument('--traffic-manager-port')\n"
 
 @pytest.fixture(scope='module')
 def tool():
-    spec = importlib.util.spec_from_file_location('carla_eval_plan', TOOL)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_tool('carla_eval_plan')
 
 
 def _route_xml(lengths, lb2=False, first_id=16):
@@ -322,10 +319,7 @@ def test_merge_counts_missing_routes_as_zero(tool, tmp_path, capsys):
     assert score.infraction_penalty == pytest.approx(7 * 0.5 / 10)
     assert data['_checkpoint']['global_record']['scores'][
         'score_composed'] == pytest.approx(expected_ds, abs=1e-12)
-    eval_tool = importlib.util.spec_from_file_location(
-        'eval_leaderboard', REPO / 'tools' / 'eval_leaderboard.py')
-    module = importlib.util.module_from_spec(eval_tool)
-    eval_tool.loader.exec_module(module)
+    module = load_tool('eval_leaderboard')
     assert module.main([str(merged), '--json']) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary['driving_score'] == pytest.approx(expected_ds)

@@ -11,7 +11,6 @@ bias, window 7, stochastic depth 0.2, LayerNorm on the stage-1 map, plain
 bilinear 64 → 8, concat [stage 1 | stage 4], fusion conv over
 [rgb | stage 1 | stage 4]).
 """
-import importlib.util
 from collections import OrderedDict
 from pathlib import Path
 
@@ -31,6 +30,7 @@ from skge_mm.datasets.transforms import LoadCarlaDepth
 from skge_mm.engine import safe_torch_load
 from skge_mm.models.utils import (CheckpointConversionError, authors_to_skge,
                                   skge_to_authors, unwrap_state_dict)
+from skge_mm.testing import load_tool
 
 REPO = Path(__file__).resolve().parents[2]
 X13_CFG = REPO / 'configs/x13/x13_authors.py'
@@ -40,10 +40,7 @@ X13_TENSORS = 1161
 
 
 def _tool():
-    spec = importlib.util.spec_from_file_location(
-        'skge_tool_convert_checkpoint', REPO / 'tools/convert_checkpoint.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_tool('convert_checkpoint')
     return module
 
 
@@ -560,12 +557,7 @@ def test_x13_depth_rounding_is_the_authors_bit_for_bit(tmp_path):
 
 def test_the_tools_formats_are_the_librarys():
     """The tool lists its formats without importing torch (for --help)."""
-    import importlib.util
 
     from skge_mm.models.utils import AUTHORS_FORMATS
-    spec = importlib.util.spec_from_file_location(
-        'convert_checkpoint_tool',
-        Path(__file__).resolve().parents[2] / 'tools/convert_checkpoint.py')
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
+    tool = load_tool('convert_checkpoint')
     assert tuple(tool.DEFAULT_CONFIGS) == AUTHORS_FORMATS

@@ -1,8 +1,6 @@
 """timm ⇄ mmseg Swin weight conversion: exact re-keying, the patch-merge
 channel order, prefixes, checkpoint dicts and the command-line tool."""
-import importlib.util
 import re
-from pathlib import Path
 
 import pytest
 import torch
@@ -13,6 +11,7 @@ from timm.models.swin_transformer import SwinTransformer
 
 from skge_mm.models.utils import (find_swin_roots, swin_mmseg_to_timm,
                                   swin_official_to_timm, swin_timm_to_mmseg)
+from skge_mm.testing import load_tool
 
 SMALL = dict(embed_dims=32, depths=(2, 2, 2, 2), num_heads=(1, 2, 4, 8),
              img_size=64, drop_path_rate=0.)
@@ -115,11 +114,7 @@ def test_no_swin_weights_is_a_clear_error():
 
 
 def _load_tool():
-    path = Path(__file__).resolve().parents[2] / 'tools' / 'convert_swin.py'
-    spec = importlib.util.spec_from_file_location('convert_swin', path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_tool('convert_swin')
 
 
 def test_convert_swin_cli(tmp_path, capsys):

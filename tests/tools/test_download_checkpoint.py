@@ -8,13 +8,14 @@ records a size and sha256. No real network is used; the torch hub cache
 """
 import hashlib
 import http.server
-import importlib.util
 import socket
 import threading
 from pathlib import Path
 
 import pytest
 import yaml
+
+from skge_mm.testing import load_tool
 
 pytestmark = pytest.mark.fault
 
@@ -25,10 +26,7 @@ RELEASE_PATH = '/releases/x13/best_model.pth'
 
 
 def _tool():
-    spec = importlib.util.spec_from_file_location(
-        'skge_tool_download_checkpoint', REPO / 'tools/download_checkpoint.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_tool('download_checkpoint')
     return module
 
 

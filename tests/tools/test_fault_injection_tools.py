@@ -6,7 +6,6 @@ checks the exit status (2), the first stderr line
 empty. docs/reliability.md#checkpoints lists the cases.
 """
 import contextlib
-import importlib.util
 import io
 import json
 import os
@@ -16,6 +15,8 @@ from pathlib import Path
 import pytest
 import torch
 from mmengine.visualization import Visualizer
+
+from skge_mm.testing import load_tool
 
 pytestmark = pytest.mark.fault
 
@@ -38,10 +39,7 @@ class _CreatesFile:
 def _tool(name):
     """``tools/<name>.py`` as a module (loaded once)."""
     if name not in _TOOLS:
-        spec = importlib.util.spec_from_file_location(
-            f'tool_{name}', REPO / 'tools' / f'{name}.py')
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
+        module = load_tool(name)
         _TOOLS[name] = module
     return _TOOLS[name]
 

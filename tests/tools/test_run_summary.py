@@ -1,6 +1,5 @@
 """The run summary (data + schedule) of tools/train.py and tools/test.py,
 and the tools called in-process through ``main(argv)``."""
-import importlib.util
 from pathlib import Path
 
 import pytest
@@ -8,6 +7,7 @@ import torch
 from mmengine.config import Config
 from mmengine.runner import Runner
 
+from skge_mm.testing import load_tool
 from skge_mm.utils.runner_config import format_run_summary, load_runner_config
 
 REPO = Path(__file__).resolve().parents[2]
@@ -17,10 +17,7 @@ TOY = REPO / 'configs/demo/toy_waypoints.py'
 
 
 def _tool(name):
-    spec = importlib.util.spec_from_file_location(
-        f'skge_tool_{name}', REPO / 'tools' / f'{name}.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_tool(name)
     return module
 
 

@@ -1,5 +1,4 @@
 """tools/plot_curves.py (and its scalars.json reader), tools/visualize.py."""
-import importlib.util
 import json
 import math
 from pathlib import Path
@@ -11,19 +10,13 @@ import torch
 from mmengine.config import Config
 from mmseg.registry import MODELS
 
+from skge_mm.testing import load_tool
 from skge_mm.visualization import (collect_curves, default_groups,
                                    find_scalars_file, read_scalars)
 
 REPO = Path(__file__).resolve().parents[2]
 TOOLS = REPO / 'tools'
 ITERS_PER_EPOCH, LOG_INTERVAL, EPOCHS = 20, 5, 3
-
-
-def load_tool(name: str):
-    spec = importlib.util.spec_from_file_location(name, TOOLS / f'{name}.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def write_run(work_dir: Path, run: str, epochs: int = EPOCHS) -> Path:
