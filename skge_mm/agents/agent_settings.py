@@ -9,7 +9,7 @@ from typing import Any, Optional, Tuple
 
 from mmengine.config import Config
 
-from skge_mm.apis.backend_names import INFERENCE_BACKENDS
+from skge_mm.apis.backend_names import BACKEND_CHOICES, DEFAULT_BACKEND
 from .control_fusion import (DEFAULT_FUSION_MODE, FUSION_MODES,
                              MAX_THROTTLE_CEILING, X13_LWS)
 
@@ -40,13 +40,16 @@ class AgentSettings:
             compass either way (its fail-safe,
             docs/reliability.md#agent-fail-safe).
         device: torch device, default ``cuda`` when available else ``cpu``.
-        backend: how the model runs, one of ``INFERENCE_BACKENDS``:
-            ``'eager'`` (default), ``'compile'`` (torch.compile +
-            channels-last) or ``'onnx'`` (ONNX Runtime on
-            :attr:`onnx_path`); a non-eager backend must pass a start-up
-            parity check against eager (docs/carla.md#inference-backends).
+        backend: how the model runs, one of ``BACKEND_CHOICES``:
+            ``'auto'`` (default: ONNX Runtime, else compile, else eager,
+            the first whose start-up parity check passes), ``'eager'``,
+            ``'compile'`` (torch.compile + channels-last) or ``'onnx'``
+            (ONNX Runtime on :attr:`onnx_path`); a non-eager backend must
+            pass a start-up parity check against eager
+            (docs/carla.md#inference-backends).
         onnx_path: the ``.onnx`` file of ``tools/export_onnx.py`` for
-            ``backend='onnx'`` (exported from the same checkpoint).
+            ``backend='onnx'`` (exported from the same checkpoint); for
+            ``'auto'`` optional (without it ``'auto'`` exports one).
         save_path: folder of the per-tick drive recordings (one sub-folder
             per route, docs/carla.md#drive-recordings); None (default)
             records nothing.
@@ -78,7 +81,7 @@ class AgentSettings:
     crop_size: int = 256
     nan_compass_to_zero: bool = True
     device: Optional[str] = None
-    backend: str = 'eager'
+    backend: str = DEFAULT_BACKEND
     onnx_path: Optional[str] = None
     save_path: Optional[str] = None
 
@@ -95,9 +98,9 @@ class AgentSettings:
             raise ValueError(f'agent settings: control_option '
                              f'{self.control_option!r} is not one of '
                              f'{FUSION_MODES}')
-        if self.backend not in INFERENCE_BACKENDS:
+        if self.backend not in BACKEND_CHOICES:
             raise ValueError(f'agent settings: backend {self.backend!r} is '
-                             f'not one of {INFERENCE_BACKENDS} '
+                             f'not one of {BACKEND_CHOICES} '
                              '(docs/carla.md#inference-backends)')
         if self.backend == 'onnx' and not self.onnx_path:
             raise ValueError("agent settings: onnx_path: not set; backend "

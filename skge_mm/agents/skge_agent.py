@@ -26,6 +26,8 @@ from skge_mm.agents.sensor_input import (CarlaSensorDecoder, ModelInputBuilder,
                                          SensorInputError, startup_sample,
                                          x13_sensor_rig)
 from skge_mm.agents.vehicle_control import make_vehicle_control
+from skge_mm.apis.auto_backend import choose_backend
+from skge_mm.apis.backend_names import AUTO
 from skge_mm.apis.driver_builder import build_driver, depth_rounding_of
 from skge_mm.apis.inference_backends import (InferenceBackend, batch_of,
                                              build_inference_backend)
@@ -80,11 +82,14 @@ class SKGEAgent(AutonomousAgent):
     ``control_metadata['emergency_stop']`` is True.
 
     Inference backend (docs/carla.md#inference-backends): the model runs
-    through :attr:`inference`, chosen by ``settings.backend``: ``'eager'``
-    (default, the model's predict mode), ``'compile'`` or ``'onnx'``; a
-    non-eager backend is checked against eager at :meth:`configure` and
-    refused (:class:`~.inference_backends.BackendParityError`) when its
-    outputs differ beyond the documented tolerance.
+    through :attr:`inference`, chosen by ``settings.backend``: ``'auto'``
+    (default: ONNX Runtime, else compile, else eager, the first that
+    passes its check), ``'eager'`` (the model's predict mode),
+    ``'compile'`` or ``'onnx'``; a non-eager backend is checked against
+    eager at :meth:`configure` and refused
+    (:class:`~.inference_backends.BackendParityError`) when its outputs
+    differ beyond the documented tolerance (``'auto'`` then tries the
+    next).
 
     Args:
         path_to_conf_file: agent ``.json`` or mmengine ``.py`` config; see
@@ -97,8 +102,11 @@ class SKGEAgent(AutonomousAgent):
         self.configure(load_agent_settings(path_to_conf_file))
 
     def configure(self, settings: AgentSettings,
-                  model: Optional[torch.nn.Module] = None) -> None:
-        """Set up from settings; ``model`` replaces building from config.
+                  model: Optional[torch.nn.Module] = None,
+                  inference: Optional[InferenceBackend] = None) -> None:
+        """Set up from settings; ``model`` replaces building from config,
+        ``inference`` choosing the backend (one already set up and checked
+        for this model and these settings: routes that share a model).
 
         Raises:
             InferenceBackendError: the backend cannot run or fails its
@@ -107,17 +115,9 @@ class SKGEAgent(AutonomousAgent):
         self.settings = settings
         self.model = model if model is not None else build_driver(
             settings.config, settings.checkpoint, settings.device)
-        self.inference: InferenceBackend = build_inference_backend(
-            settings.backend, self.model,
-            None if settings.backend == 'eager' else batch_of(
-                self.model, startup_sample(settings.crop_size)),
-            settings.onnx_path)
-        if self.inference.parity is not None:
-            print_log(f'SKGEAgent: inference backend '
-                      f'{self.inference.describe()} passed its start-up '
-                      f'parity check (atol {self.inference.parity.atol:g}; '
-                      f'{self.inference.parity.summary()}) in '
-                      f'{self.inference.startup_s:.1f} s', 'current')
+        self.inference: InferenceBackend = (
+            inference if inference is not None else
+            self._choose_backend(settings))
         self.decoder = CarlaSensorDecoder(
             nan_compass_to_zero=settings.nan_compass_to_zero,
             depth_rounding=depth_rounding_of(settings.config))
@@ -146,6 +146,32 @@ class SKGEAgent(AutonomousAgent):
         print_log(f'SKGEAgent: {type(self.model).__name__} from '
                   f'{settings.config}, control {settings.control_option}',
                   'current')
+
+    def _choose_backend(self, settings: AgentSettings) -> InferenceBackend:
+        """The backend of ``settings.backend`` on :attr:`model`, its
+        start-up parity check run; ``'auto'``: the first of ONNX Runtime,
+        compile, eager that passes (``skge_mm.apis.auto_backend``). Logs
+        which backend drives and why each other one was skipped, one line
+        each."""
+        if settings.backend == 'eager':
+            return build_inference_backend('eager', self.model)
+
+        def batch():
+            return batch_of(self.model, startup_sample(settings.crop_size))
+
+        if settings.backend == AUTO:
+            choice = choose_backend(self.model, batch, settings.onnx_path,
+                                    settings.checkpoint)
+            for line in choice.log_lines():
+                print_log(f'SKGEAgent: {line}', 'current')
+            return choice.backend
+        inference = build_inference_backend(settings.backend, self.model,
+                                            batch(), settings.onnx_path)
+        print_log(f'SKGEAgent: inference backend {inference.describe()} '
+                  f'passed its start-up parity check (atol '
+                  f'{inference.parity.atol:g}; {inference.parity.summary()})'
+                  f' in {inference.startup_s:.1f} s', 'current')
+        return inference
 
     def sensors(self) -> List[dict]:
         """x13's rig: RGB + depth (400×300, FOV 100), IMU, GNSS, speed."""

@@ -320,8 +320,9 @@ CHECKED_BACKENDS: Dict[str, Callable] = {}
 
 
 def register_backend(name: str) -> Callable[[Callable], Callable]:
-    """Register ``setup`` as the checked backend ``name`` (its name goes
-    into :data:`~skge_mm.apis.backend_names.INFERENCE_BACKENDS` too)."""
+    """Register ``setup`` as the checked backend ``name`` (its name must
+    be in :data:`~skge_mm.apis.backend_names.INFERENCE_BACKENDS` too, and
+    in ``AUTO_ORDER`` for backend ``'auto'`` to try it)."""
 
     def add(setup: Callable) -> Callable:
         CHECKED_BACKENDS[name] = setup

@@ -308,7 +308,8 @@ def test_run_step_with_the_real_x13_model(carla_sample_root, tmp_path):
     x13_cfg = pytest.importorskip('test_driver').X13_CFG
     torch.manual_seed(0)
     meas = _measurements(carla_sample_root, 80)
-    agent = make_agent(tmp_path, meas, None, model=repr(x13_cfg))
+    agent = make_agent(tmp_path, meas, None, model=repr(x13_cfg),
+                       backend='eager')  # the model, not 'auto''s export
     assert type(agent.model).__name__ == 'SKGEDriver'
     control = agent.run_step(carla_input(carla_sample_root, 80), 0.05)
     assert -1.0 <= control.steer <= 1.0

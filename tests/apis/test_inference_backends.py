@@ -102,15 +102,16 @@ class ConfiguredAgent(SKGEAgent):
         self.configure(*self._given)
 
 
-def test_default_agent_runs_eager_without_a_startup_check(
+def test_eager_agent_runs_without_a_startup_check(
         model, sample, tiny_config, monkeypatch):
 
     def no_check(*args, **kwargs):
-        raise AssertionError('the eager default ran a start-up check')
+        raise AssertionError('eager ran a start-up check')
 
     monkeypatch.setattr(skge_agent, 'startup_sample', no_check)
     agent = ConfiguredAgent(AgentSettings(config=tiny_config, device='cpu',
-                                          crop_size=CROP), model)
+                                          crop_size=CROP, backend='eager'),
+                            model)
     assert agent.settings.backend == 'eager'
     assert type(agent.inference).__name__ == 'EagerBackend'
     assert agent.inference.model is model
@@ -287,7 +288,7 @@ def test_settings_load_backend_fields_from_json_and_py(tmp_path,
     assert settings.backend == 'compile'
     assert settings.onnx_path == str(tmp_path / 'm.onnx')
     default = agents.load_agent_settings(tiny_config)
-    assert default.backend == 'eager' and default.onnx_path is None
+    assert default.backend == 'auto' and default.onnx_path is None
 
 
 # --------------------------------------------------------------------------

@@ -21,6 +21,7 @@ import numpy as np
 from ...agents.control_fusion import DEFAULT_FUSION_MODE
 from ...agents.leaderboard_base import AutonomousAgent, Track
 from ...agents.vehicle_control import make_vehicle_control
+from ...apis.backend_names import DEFAULT_BACKEND
 from ...datasets.route_planner import gps_to_metres
 from ...utils.errors import CLIError, ExpectedError, first_sentence
 
@@ -131,16 +132,21 @@ def make_vehicle_control_raw(steer, throttle, brake):
 
 
 _MODELS: Dict = {}
+#: the inference backend set up (and checked) for a model of _MODELS, by
+#: (model key, backend, ONNX file): the routes of a process share it
+_BACKENDS: Dict = {}
 
 
 def build_model_agent(config: str, checkpoint: Optional[str],
                       device: str = 'cpu',
                       control_option: str = DEFAULT_FUSION_MODE,
-                      backend: str = 'eager',
+                      backend: str = DEFAULT_BACKEND,
                       onnx_path: Optional[str] = None):
     """An :class:`SKGEAgent` for ``config`` / ``checkpoint`` (None: random
-    weights) run by ``backend`` (``onnx_path`` for ``'onnx'``); the model is
-    built once per process and shared by routes."""
+    weights) run by ``backend`` (``onnx_path`` for ``'onnx'``, optional for
+    ``'auto'``); the model and its inference backend are set up once per
+    process (start-up parity check, ``'auto'``'s choice and its log lines
+    included) and shared by routes."""
     from ...agents.agent_settings import AgentSettings
     from ...agents.skge_agent import SKGEAgent
     from ...apis.driver_builder import build_driver
@@ -150,19 +156,30 @@ def build_model_agent(config: str, checkpoint: Optional[str],
     key = (config, checkpoint, device)
     if key not in _MODELS:
         _MODELS[key] = build_driver(config, checkpoint, device)
+    backend_key = (key, backend, onnx_path)
 
     class _Configured(SKGEAgent):
 
         def setup(self, path_to_conf_file: str) -> None:
             self.track = Track.SENSORS
-            self.configure(settings, model=_MODELS[key])
+            self.configure(settings, model=_MODELS[key],
+                           inference=_BACKENDS.get(backend_key))
+            _BACKENDS[backend_key] = self.inference
 
     return _Configured('')
 
 
+def backend_of(agent) -> Optional[str]:
+    """The name of the inference backend an agent drives with (None for
+    the baseline agents, which have none)."""
+    inference = getattr(agent, 'inference', None)
+    return None if inference is None else inference.name
+
+
 def build_agent(name: str, config: Optional[str] = None,
                 checkpoint: Optional[str] = None, device: str = 'cpu',
-                backend: str = 'eager', onnx_path: Optional[str] = None,
+                backend: str = DEFAULT_BACKEND,
+                onnx_path: Optional[str] = None,
                 control_option: str = DEFAULT_FUSION_MODE):
     """A fresh agent by name (one per route, as the leaderboard does)."""
     if name == 'expert':
@@ -206,14 +223,16 @@ def check_device(device: str) -> None:
 
 def check_agent_setup(name: str, config: Optional[str] = None,
                       checkpoint: Optional[str] = None, device: str = 'cpu',
-                      backend: str = 'eager',
+                      backend: str = DEFAULT_BACKEND,
                       onnx_path: Optional[str] = None,
-                      control_option: str = DEFAULT_FUSION_MODE
-                      ) -> List[dict]:
+                      control_option: str = DEFAULT_FUSION_MODE,
+                      report: Optional[Dict] = None) -> List[dict]:
     """Build the run's agent once, as every route will, and return its
     sensor dicts: the model agent loads its checkpoint on ``device`` and
     sets up its inference backend (the ONNX file is loaded and checked
-    against eager), so a set-up that cannot work fails here, once.
+    against eager; ``'auto'`` makes its choice), so a set-up that cannot
+    work fails here, once. ``report``, if given, gets ``backend``: the
+    backend that drives (:func:`backend_of`).
 
     Raises:
         ExpectedError: one line naming the file or flag (a corrupt or
@@ -226,6 +245,8 @@ def check_agent_setup(name: str, config: Optional[str] = None,
         agent = build_agent(name, config, checkpoint, device, backend,
                             onnx_path, control_option)
         sensors = list(agent.sensors())
+        if report is not None:
+            report['backend'] = backend_of(agent)
     except ExpectedError:
         raise
     except Exception as err:  # the leaderboard's "couldn't be set up"
