@@ -14,6 +14,8 @@ Examples::
         --onnx work_dirs/x13.onnx     # tools/export_onnx.py wrote it
     python tools/eval_closed_loop.py configs/x13/x13.py work_dirs/x13.pth \
         --routes configs/routes/synth_short.xml --control-option pid_only
+    python tools/eval_closed_loop.py configs/x13/x13.py work_dirs/x13.pth \
+        --routes configs/routes/synth_short.xml --route-ids 0 5  # a subset
 
 CONFIG and CHECKPOINT (``none``: random weights) are needed only for
 ``--agent model``. Writes ``OUT/results_seed<S>.json`` (leaderboard-1.0
@@ -21,8 +23,17 @@ results files, rewritten atomically after every route, with the run's
 settings beside the leaderboard's fields; score them with
 ``tools/eval_leaderboard.py``), ``OUT/summary.json`` and prints the
 mean ± std table over seeds × repetitions. ``--resume`` continues each
-seed's file at its next route, if the file is of the same run settings;
-an ``--out`` that holds results needs ``--resume`` or ``--overwrite``.
+seed's file at its next route, if the file is of the same run settings
+(the same ``--route-ids`` too); an ``--out`` that holds results needs
+``--resume`` or ``--overwrite``. ``--route-ids`` drives only those routes
+of the file: the files then say so (top-level ``route_subset``,
+``run_settings.route_ids``; their global numbers are over the subset) and
+the table is labelled ``subset k of N routes``. ``--backend auto`` (the
+default) drives with the fastest backend whose start-up parity check
+passes: ONNX Runtime (a file exported on the fly, or ``--onnx``), else
+torch.compile, else eager; the log names it and why the others were
+skipped. Without a terminal, the log gets route start and end lines with
+ticks/s and the run's ETA, and a heartbeat at most every 60 s.
 Exits with status 2 and one line ``error: <file or --flag>: <what>``,
 before any results file is written, on a malformed route file, a route
 off the road graph, an argument out of its range, a results file that
@@ -36,7 +47,7 @@ import sys
 from typing import List, Optional
 
 from skge_mm.agents.control_fusion import DEFAULT_FUSION_MODE, FUSION_MODES
-from skge_mm.apis.backend_names import INFERENCE_BACKENDS
+from skge_mm.apis.backend_names import BACKEND_CHOICES, DEFAULT_BACKEND
 from skge_mm.evaluation.closed_loop.agents import AGENT_NAMES
 from skge_mm.utils import cli
 
@@ -52,6 +63,10 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
                         '(only for --agent model)')
     parser.add_argument('--routes', required=True,
                         help='route file, e.g. configs/routes/synth_short.xml')
+    parser.add_argument('--route-ids', nargs='+', default=None, metavar='ID',
+                        help='drive only these routes of the file (their '
+                        'id attributes); the results then say they are a '
+                        'subset')
     parser.add_argument('--agent', choices=AGENT_NAMES, default=None,
                         help='default: model when CONFIG is given, else '
                         'expert')
@@ -75,19 +90,25 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
                         help='write a video and a top-down PNG per route '
                         'under OUT/record')
     parser.add_argument('--device', default='cpu')
-    parser.add_argument('--backend', choices=INFERENCE_BACKENDS,
-                        default='eager',
+    parser.add_argument('--backend', choices=BACKEND_CHOICES,
+                        default=DEFAULT_BACKEND,
                         help='how the model runs (docs/carla.md'
-                        '#inference-backends); default eager')
+                        '#inference-backends); default auto: ONNX Runtime, '
+                        'else compile, else eager, the first that passes '
+                        'its start-up parity check')
     parser.add_argument('--onnx', default=None, metavar='FILE',
                         help='the .onnx file of tools/export_onnx.py for '
-                        '--backend onnx (same checkpoint)')
+                        '--backend onnx (same checkpoint); optional for '
+                        'auto (it exports one)')
     parser.add_argument('--control-option', choices=FUSION_MODES,
                         default=DEFAULT_FUSION_MODE,
                         help='how the model agent fuses its PID and MLP '
                         'controls (docs/evaluation.md#driving-agent); '
                         f'default {DEFAULT_FUSION_MODE}')
-    parser.add_argument('--no-progress', action='store_true')
+    parser.add_argument('--no-progress', action='store_true',
+                        help='no progress bars, nor route start and '
+                        'heartbeat lines in a log (the route end lines '
+                        'stay)')
     return parser.parse_args(argv)
 
 
@@ -95,8 +116,8 @@ def parse_args(argv: Optional[List[str]] = None) -> argparse.Namespace:
 def main(argv: Optional[List[str]] = None) -> int:
     args = parse_args(argv)
     from skge_mm.evaluation.closed_loop import (RunSettings, evaluate,
-                                                load_routes, summarise,
-                                                summary_table,
+                                                load_routes, select_routes,
+                                                summarise, summary_table,
                                                 write_json_atomic)
     agent = args.agent or ('model' if args.config else 'expert')
     if agent == 'model' and not args.config:
@@ -112,11 +133,14 @@ def main(argv: Optional[List[str]] = None) -> int:
                   'FILE (tools/export_onnx.py CONFIG CHECKPOINT --out FILE)',
                   file=sys.stderr)
             return 2
+    if agent == 'model' and args.onnx:
         cli.check_input_file(args.onnx, 'ONNX file')
     cli.check_output_dir(args.out, '--out')  # before any route is driven
-    specs = load_routes(args.routes)  # RouteFileError: one line, exit 2
+    every = load_routes(args.routes)  # RouteFileError: one line, exit 2
+    specs, route_ids = select_routes(every, args.route_ids, args.routes)
     settings = RunSettings(
-        routes_file=args.routes, specs=specs, agent=agent,
+        routes_file=args.routes, specs=specs, route_ids=route_ids,
+        file_routes=len(every), agent=agent,
         config=args.config, checkpoint=checkpoint, device=args.device,
         backend=args.backend, onnx_path=args.onnx,
         control_option=args.control_option, seeds=args.seeds,
@@ -138,9 +162,19 @@ def main(argv: Optional[List[str]] = None) -> int:
                    control_option=(args.control_option if agent == 'model'
                                    else None),
                    results={str(k): v for k, v in out['files'].items()})
-    write_json_atomic(osp.join(args.out, 'summary.json'), summary)
+    if out.get('backend') is not None:
+        summary['backend_used'] = out['backend']
     label = f'{agent} {osp.basename(args.routes)}'
+    if route_ids is not None:
+        summary['route_subset'] = dict(route_ids=route_ids, routes=len(specs),
+                                       of=len(every), file=args.routes)
+        label += f' (subset {len(specs)} of {len(every)} routes)'
+    write_json_atomic(osp.join(args.out, 'summary.json'), summary)
     print(summary_table(summary, label))
+    if route_ids is not None:
+        print(f'subset {len(specs)} of {len(every)} routes of {args.routes} '
+              f"(--route-ids {' '.join(route_ids)}): the means are over "
+              'these routes only')
     if 'speed' in summary:
         speed = summary['speed']
         print(f"loop: {speed['ticks_per_s']:.1f} ticks/s, world "

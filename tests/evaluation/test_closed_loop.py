@@ -281,11 +281,11 @@ def test_killed_run_resumes_at_the_next_route(tmp_path, monkeypatch):
                            out_dir=str(tmp_path / 'out'), progress=False)
     real, calls = R._run_task, []
 
-    def killed_at_second(settings, seed, index):
+    def killed_at_second(settings, seed, index, *progress):
         calls.append(index)
         if index == 1 and not settings.resume:
             raise KeyboardInterrupt  # the run is killed here
-        return real(settings, seed, index)
+        return real(settings, seed, index, *progress)
 
     monkeypatch.setattr(R, '_run_task', killed_at_second)
     with pytest.raises(KeyboardInterrupt):
@@ -382,21 +382,31 @@ def test_cli_results_round_trip_and_bad_routes(tmp_path, capsys):
 def test_model_agent_gets_the_runs_backend_and_control_option(monkeypatch):
     from skge_mm.agents import skge_agent
     from skge_mm.apis import driver_builder
+    from skge_mm.evaluation.closed_loop import agents
     from skge_mm.evaluation.closed_loop.runner import RunSettings, _factory
     seen = []
+    monkeypatch.setattr(agents, '_MODELS', {})
+    monkeypatch.setattr(agents, '_BACKENDS', {})
     monkeypatch.setattr(driver_builder, 'build_driver',
                         lambda *args: 'the model')
-    monkeypatch.setattr(skge_agent.SKGEAgent, 'configure',
-                        lambda self, settings, model=None:
-                        seen.append((settings, model)))
+
+    def configure(self, settings, model=None, inference=None):
+        seen.append((settings, model, inference))
+        self.inference = inference or f'backend {len(seen)}'
+
+    monkeypatch.setattr(skge_agent.SKGEAgent, 'configure', configure)
     settings = RunSettings(routes_file='r.xml', specs=[], agent='model',
                            config='configs/x13/x13.py', backend='onnx',
                            onnx_path='x13.onnx', control_option='pid_only')
     _factory(settings)()  # the agent's constructor calls setup
-    (agent_settings, model), = seen
+    (agent_settings, model, inference), = seen
     assert (agent_settings.backend, agent_settings.onnx_path,
-            agent_settings.control_option, model) == (
-        'onnx', 'x13.onnx', 'pid_only', 'the model')
+            agent_settings.control_option, model, inference) == (
+        'onnx', 'x13.onnx', 'pid_only', 'the model', None)
+    # the next route's agent shares the backend set up (and checked) once
+    _factory(settings)()
+    assert seen[1][1:] == ('the model', 'backend 1')
+    assert RunSettings(routes_file='r.xml', specs=[]).backend == 'auto'
 
 
 def test_same_seed_same_record():

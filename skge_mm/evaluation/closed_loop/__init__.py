@@ -11,18 +11,22 @@ __getattr__, __all__ = lazy_exports(__name__, {
         'check_agent_setup', 'check_device'],
     '.criteria': [
         'RouteCriteria', 'TrafficEvent', 'route_timeout'],
+    '.progress': [
+        'RouteTicker', 'RunProgress'],
     '.routes': [
         'RouteFileError', 'RouteSpec', 'check_route', 'dense_route',
         'load_routes', 'write_routes'],
     '.run_checks': [
         'check_arguments', 'check_out_folder', 'check_record_names',
-        'check_resumable', 'run_settings_record'],
+        'check_resumable', 'route_subset_record', 'run_settings_record',
+        'select_routes'],
     '.runner': [
-        'RouteResult', 'RunSettings', 'evaluate', 'global_plan', 'run_route',
-        'summarise', 'summary_table'],
+        'RouteResult', 'RunSettings', 'evaluate', 'global_plan', 'run_route'],
     '.sensor_rig': [
         'SensorRig', 'SensorSetupError'],
     '.statistics': [
         'ResultsFile', 'global_record', 'record_keys', 'route_record',
         'write_json_atomic'],
+    '.summary': [
+        'summarise', 'summary_table'],
 })

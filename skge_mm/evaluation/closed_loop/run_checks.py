@@ -10,6 +10,9 @@ created (docs/reliability.md#closed-loop-and-scorer):
   ``resume``, a results file of a seed the run does not ask is refused;
 * :func:`check_record_names`: with ``record``, no two routes give their
   videos one name (names go through ``utils.path_names.safe_name``);
+* :func:`select_routes`: ``--route-ids`` names routes of the route file
+  (each once); the run then drives that subset, and its results files say
+  so (:func:`route_subset_record`, ``run_settings.route_ids``);
 * :func:`run_settings_record` / :func:`check_resumable`: every results
   file stores the settings that change its records (top-level
   ``run_settings``, beside the leaderboard's fields; ``_checkpoint`` stays
@@ -24,8 +27,9 @@ import json
 import os
 import os.path as osp
 import re
-from typing import Any, Dict, Mapping, Optional, Sequence
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
+from ...apis.backend_names import AUTO
 from ...utils.errors import CLIError
 from ...utils.path_names import safe_name
 from ..leaderboard.results_json import LeaderboardFormatError, describe_value
@@ -39,6 +43,8 @@ MAX_REPETITIONS = 1000
 RUN_SETTINGS_VERSION = 1
 #: the results file of a seed: ``results_seed<S>.json``
 RESULTS_NAME = re.compile(r'results_seed(\d+)\.json')
+#: known route ids a refusal of ``--route-ids`` lists at most
+SHOWN_IDS = 8
 #: run settings whose value is a file: compared by their SHA-256
 _FILE_KEYS = ('routes', 'config', 'checkpoint', 'onnx')
 _HOW = ('resume with the settings of the file, or start anew with '
@@ -174,6 +180,65 @@ def check_record_names(settings) -> None:
                         'routes ids that differ in letters, digits or _.-')
 
 
+# -- route subsets -------------------------------------------------------
+
+def select_routes(specs: Sequence, route_ids: Optional[Sequence[str]],
+                  routes_file: str) -> Tuple[List, Optional[List[str]]]:
+    """The routes ``--route-ids`` names, in the route file's order.
+
+    Args:
+        specs: every route of the file. route_ids: ids (the ``id`` of a
+            ``<route>``, e.g. ``3``; ``RouteScenario_3`` is taken too), or
+            None for every route.
+        routes_file: the file, for the messages.
+
+    Returns:
+        ``(routes, ids)``: the routes to drive and their ids in file order;
+        ``ids`` is None when that is every route of the file (the run is
+        then the full run, recorded as such).
+
+    Raises:
+        CLIError: ``--route-ids``: an id not in the file (naming a few
+            known ones) or given twice.
+    """
+    if route_ids is None:
+        return list(specs), None
+    known = [s.route_id for s in specs]
+    asked = [str(i) for i in route_ids]
+    asked = [i[len('RouteScenario_'):] if i.startswith('RouteScenario_') and
+             i not in known else i for i in asked]
+    if not asked:
+        raise CLIError('--route-ids', 'give at least one route id')
+    unknown = [i for i in asked if i not in known]
+    if unknown:
+        shown = ', '.join(known[:SHOWN_IDS]) + (
+            f', ... {known[-1]}' if len(known) > SHOWN_IDS else '')
+        raise CLIError('--route-ids', f"{', '.join(unknown)}: not in "
+                       f'{routes_file}, whose {len(known)} route ids are '
+                       f'{shown}')
+    twice = sorted({i for i in asked if asked.count(i) > 1}, key=known.index)
+    if twice:
+        raise CLIError('--route-ids', f'{twice[0]} is given twice')
+    chosen = [s for s in specs if s.route_id in asked]
+    if len(chosen) == len(specs):
+        return chosen, None
+    return chosen, [s.route_id for s in chosen]
+
+
+def route_subset_record(settings) -> Optional[Dict]:
+    """What a results file of a subset run stores as its top-level
+    ``route_subset`` (None for a run of the whole route file): its global
+    numbers are over these routes, not over the file's."""
+    if settings.route_ids is None:
+        return None
+    count, total = len(settings.specs), settings.file_routes
+    return dict(route_ids=list(settings.route_ids), routes=count,
+                of=total, file=settings.routes_file,
+                note=f'subset {count} of {total} routes of '
+                f'{settings.routes_file}: global_record, values and '
+                f'_checkpoint.progress count these {count} routes only')
+
+
 # -- run settings --------------------------------------------------------
 
 def file_sha256(path: str, chunk: int = 1 << 20) -> str:
@@ -207,21 +272,26 @@ def routes_sha256(specs: Sequence) -> str:
 def run_settings_record(settings) -> Dict:
     """What a results file stores as ``run_settings`` (``seed`` is set per
     file): every setting that changes the records. The model's settings
-    are ``None`` for the baseline agents, which have none."""
+    are ``None`` for the baseline agents, which have none. ``routes`` are
+    the routes driven, ``route_ids`` their ids when they are a subset of
+    the file (``--route-ids``; None: every route, as files without the
+    field)."""
     model = settings.agent == 'model'
+    route_ids = getattr(settings, 'route_ids', None)
     return dict(
         version=RUN_SETTINGS_VERSION, seed=None,
         seeds=sorted(settings.seeds), repetitions=settings.repetitions,
         routes=dict(file=settings.routes_file,
                     sha256=routes_sha256(settings.specs),
                     count=len(settings.specs)),
+        route_ids=None if route_ids is None else list(route_ids),
         agent=settings.agent,
         config=_file(settings.config) if model else None,
         checkpoint=_file(settings.checkpoint) if model else None,
         device=settings.device if model else None,
         backend=settings.backend if model else None,
-        onnx=(_file(settings.onnx_path) if model and settings.backend ==
-              'onnx' else None),
+        onnx=(_file(settings.onnx_path) if model and settings.onnx_path and
+              settings.backend in ('onnx', AUTO) else None),
         control_option=settings.control_option if model else None)
 
 
@@ -241,6 +311,15 @@ def _same(key: str, stored: Any, asked: Any) -> bool:
     if key in _FILE_KEYS and isinstance(stored, Mapping) and asked:
         return stored.get('sha256') == asked.get('sha256')
     return stored == asked
+
+
+def _difference(key: str, stored: Any, asked: Any) -> str:
+    """One setting that differs, for the refusal."""
+    if key == 'route_ids':  # a subset is named by its ids
+        return (f"route_ids: {_show(stored) if stored else 'every route'} "
+                f"in the file, {_show(asked) if asked else 'every route'} "
+                'asked')
+    return f'{key}: {_show(stored)} in the file, {_show(asked)} asked'
 
 
 def check_resumable(path: str, data: Mapping, parsed, asked: Dict,
@@ -267,10 +346,12 @@ def check_resumable(path: str, data: Mapping, parsed, asked: Dict,
             raise LeaderboardFormatError(
                 path, 'run_settings',
                 f'expected an object, got {describe_value(stored)}')
-        diffs = [f'{key}: {_show(stored.get(key))} in the file, '
-                 f'{_show(value)} asked'
-                 for key, value in asked.items()
-                 if not _same(key, stored.get(key), value)]
+        differ = [key for key, value in asked.items()
+                  if not _same(key, stored.get(key), value)]
+        if 'route_ids' in differ and 'routes' in differ:
+            differ.remove('routes')  # another subset: other routes' digest
+        diffs = [_difference(key, stored.get(key), asked[key])
+                 for key in differ]
         if diffs:
             raise CLIError(path, '; '.join(diffs) + f' ({_HOW})')
     if parsed.num_routes != total:
@@ -309,5 +390,5 @@ def _check_record(path: str, raw: Mapping, record, specs: Sequence,
 
 __all__ = ['MAX_REPETITIONS', 'MAX_SEED', 'check_arguments',
            'check_out_folder', 'check_record_names', 'check_resumable',
-           'cpu_cores', 'record_stem', 'results_files',
-           'run_settings_record', 'routes_sha256']
+           'cpu_cores', 'record_stem', 'results_files', 'route_subset_record',
+           'run_settings_record', 'routes_sha256', 'select_routes']

@@ -10,12 +10,16 @@ the agent raises / returns a non-finite control (``Failed - Agent
 crashed``). A run (:func:`evaluate`) goes through routes × repetitions
 per seed, writes one leaderboard-1.0 results file per seed after every
 route, resumes at the next route, and can run routes in worker processes
-(docs/evaluation.md#closed-loop). Before it creates any file, a run checks
-its arguments, its ``--out`` folder, the files it resumes and the agent's
-set-up (:mod:`.run_checks`, :func:`.agents.check_agent_setup`).
+(docs/evaluation.md#closed-loop); it may drive a subset of the file's
+routes (``route_ids``, recorded as such in its files). Before it creates
+any file, a run checks its arguments, its ``--out`` folder, the files it
+resumes and the agent's set-up (:mod:`.run_checks`,
+:func:`.agents.check_agent_setup`). Its progress: bars on a terminal,
+start / heartbeat / end lines in a log (:mod:`.progress`).
 """
 import logging
 import math
+import multiprocessing
 import os
 import os.path as osp
 import time
@@ -27,19 +31,20 @@ from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 from mmengine.logging import print_log
-from tqdm import tqdm
 
 from ...agents.control_fusion import DEFAULT_FUSION_MODE
+from ...apis.backend_names import DEFAULT_BACKEND
 from ...datasets.route_planner import RoadOption
 from ...datasets.synthetic.geometry import Polyline
 from ...datasets.synthetic.gnss import world_to_gnss
 from ...datasets.synthetic.world import SyntheticWorld
-from ...structures.infractions import short_name
 from . import run_checks
 from . import statistics as S
 from .criteria import RouteCriteria, route_timeout  # noqa: F401
+from .progress import HEARTBEAT_S, RouteTicker, RunProgress, drain, log_lines
 from .routes import RouteSpec, dense_route
 from .sensor_rig import SensorRig, SensorSetupError
+from .summary import summarise, summary_table  # noqa: F401
 
 DT = 0.05  # 20 Hz, the leaderboard's fixed_delta_seconds
 
@@ -124,7 +129,9 @@ def run_route(spec: RouteSpec, index: int, agent_factory: Callable,
               route: Optional[Polyline] = None, recorder=None,
               progress: bool = True, max_ticks: Optional[int] = None,
               world_kwargs: Optional[Dict] = None,
-              setup: Optional[Callable] = None) -> RouteResult:
+              setup: Optional[Callable] = None,
+              reporter: Optional[Callable[[Dict], None]] = None,
+              heartbeat_s: float = HEARTBEAT_S) -> RouteResult:
     """Drive one route and score it.
 
     Args:
@@ -133,10 +140,13 @@ def run_route(spec: RouteSpec, index: int, agent_factory: Callable,
         seed, repetition: seed the traffic and scenarios.
         route: the dense route (default: from ``spec``).
         recorder: optional :class:`~.recording.RouteRecorder`.
-        progress: show a tqdm bar.
+        progress: show a tqdm bar (on a terminal).
         max_ticks: stop earlier (speed measurements), no timeout change.
         world_kwargs: extra :class:`SyntheticWorld` arguments.
         setup: ``setup(world)`` after the world is built (crafted scenes).
+        reporter: gets the route's start event and a heartbeat event at
+            most every ``heartbeat_s`` seconds (:class:`.progress.
+            RouteTicker`; a run's log lines).
     """
     t0 = time.perf_counter()
     route = dense_route(spec) if route is None else route
@@ -173,8 +183,9 @@ def run_route(spec: RouteSpec, index: int, agent_factory: Callable,
     criteria = RouteCriteria(world, route)
     if recorder is not None:
         recorder.start(world, route, agent)
-    bar = tqdm(total=int(criteria.timeout / DT), desc=spec.name,
-               unit='tick', leave=False, disable=not progress or None)
+    bar = RouteTicker(spec.name, seed, index, repetition, route_length,
+                      int(criteria.timeout / DT), progress, reporter,
+                      heartbeat_s)
     path = [world.ego.xy.copy()]
     failure, game_time, ticks = '', 0.0, 0
     world_s = agent_s = 0.0
@@ -205,7 +216,7 @@ def run_route(spec: RouteSpec, index: int, agent_factory: Callable,
             criteria.on_step(world, game_time)
             path.append(world.ego.xy.copy())
         world_s += (ta - tw) + (time.perf_counter() - tb)
-        bar.update(1)
+        bar.update(ticks, criteria.completion.percentage)
         if max_ticks is not None and ticks >= max_ticks:
             break
     bar.close()
@@ -237,7 +248,11 @@ class RunSettings:
     """What :func:`evaluate` runs.
 
     Attributes:
-        routes_file: the route file. specs: its routes.
+        routes_file: the route file. specs: the routes to drive (every
+            route of the file, or the subset ``route_ids``).
+        route_ids: the ids of ``specs`` when they are a subset of the
+            file's routes (``run_checks.select_routes``); None: every route.
+        file_routes: how many routes the file has (for a subset).
         agent: agent name (see :data:`~.agents.AGENT_NAMES`).
         config, checkpoint, device: for ``agent='model'``.
         backend, onnx_path: how the model runs (``AgentSettings``' fields
@@ -251,15 +266,19 @@ class RunSettings:
             (without either, an ``out_dir`` holding results is refused).
         workers: processes (1: in this process; at most the CPU cores,
             and no more than the routes to run). record: videos + PNGs.
-        progress: tqdm bars.
+        progress: tqdm bars on a terminal, else start and heartbeat lines
+            in the log (False: neither; the route end lines stay).
+        heartbeat_s: least time between two heartbeat lines of a route, s.
     """
     routes_file: str
     specs: List[RouteSpec]
+    route_ids: Optional[List[str]] = None
+    file_routes: Optional[int] = None
     agent: str = 'expert'
     config: Optional[str] = None
     checkpoint: Optional[str] = None
     device: str = 'cpu'
-    backend: str = 'eager'
+    backend: str = DEFAULT_BACKEND
     onnx_path: Optional[str] = None
     control_option: str = DEFAULT_FUSION_MODE
     seeds: Sequence[int] = (0, )
@@ -270,6 +289,7 @@ class RunSettings:
     workers: int = 1
     record: bool = False
     progress: bool = True
+    heartbeat_s: float = HEARTBEAT_S
 
 
 def results_path(settings: RunSettings, seed: int) -> str:
@@ -284,8 +304,11 @@ def _factory(settings: RunSettings) -> Callable:
                                settings.control_option)
 
 
-def _run_task(settings: RunSettings, seed: int, index: int) -> Dict:
-    """One route of one run (also the worker-process entry point)."""
+def _run_task(settings: RunSettings, seed: int, index: int,
+              bars: bool = True, reporter: Optional[Callable] = None
+              ) -> Dict:
+    """One route of one run: ``bars`` tqdm bars, ``reporter`` the run's
+    progress (:class:`.progress.RunProgress.event`)."""
     route_pos, rep = divmod(index, settings.repetitions)
     spec = settings.specs[route_pos]
     recorder = None
@@ -294,10 +317,26 @@ def _run_task(settings: RunSettings, seed: int, index: int) -> Dict:
         stem = run_checks.record_stem(settings.out_dir, seed, spec.name, rep)
         recorder = RouteRecorder(stem)
     result = run_route(spec, index, _factory(settings), seed, rep,
-                       recorder=recorder, progress=settings.progress)
+                       recorder=recorder, progress=bars, reporter=reporter,
+                       heartbeat_s=settings.heartbeat_s)
     return dict(record=result.record, entry_status=result.entry_status,
                 ticks=result.ticks, world_s=result.world_s,
-                agent_s=result.agent_s)
+                agent_s=result.agent_s, rep=rep)
+
+
+#: a worker process's queue to the main process's progress lines
+_QUEUE = None
+
+
+def _init_worker(queue) -> None:
+    global _QUEUE
+    _QUEUE = queue
+
+
+def _worker_task(settings: RunSettings, seed: int, index: int) -> Dict:
+    """The worker-process entry point: progress events to the queue."""
+    return _run_task(settings, seed, index, bars=False,
+                     reporter=None if _QUEUE is None else _QUEUE.put)
 
 
 def _open_results(settings: RunSettings, asked: Dict) -> Dict:
@@ -314,12 +353,23 @@ def _open_results(settings: RunSettings, asked: Dict) -> Dict:
                                        mine, settings.specs,
                                        settings.repetitions)
         results.run_settings = mine
+        subset = run_checks.route_subset_record(settings)
+        if subset is not None:
+            results.route_subset = subset
         files[seed] = results
     return files
 
 
-def evaluate(settings: RunSettings, log: Callable = print) -> Dict:
-    """Run every seed; returns {seed: results path} plus timing.
+def evaluate(settings: RunSettings, log: Callable = print,
+             stream=None) -> Dict:
+    """Run every seed; returns {seed: results path} plus timing and the
+    backend the model drives with (``backend``, None for the baselines).
+
+    Progress (:mod:`.progress`): where ``stream`` (default standard
+    error) is a terminal, a tqdm bar per route; otherwise start and
+    heartbeat lines (at most every ``settings.heartbeat_s``) in the log;
+    an end line per route either way. ``log`` writes the run's other
+    messages.
 
     Everything that can refuse the run does so before the first file is
     written: the arguments, the ``out_dir`` (results there need ``resume``
@@ -334,7 +384,9 @@ def evaluate(settings: RunSettings, log: Callable = print) -> Dict:
     others = run_checks.check_out_folder(settings)
     run_checks.check_record_names(settings)
     files = _open_results(settings, run_checks.run_settings_record(settings))
-    sensors = _sensor_types(settings)  # builds the agent once: set-up errors
+    agent_report: Dict = {}
+    # builds the agent once: set-up errors
+    sensors = _sensor_types(settings, agent_report)
     os.makedirs(settings.out_dir, exist_ok=True)
     if others:
         log(f'left as they are (not of --seeds): '
@@ -355,6 +407,13 @@ def evaluate(settings: RunSettings, log: Callable = print) -> Dict:
             f'so {workers} process(es)')
     timing = dict(ticks=0, world_s=0.0, agent_s=0.0)
     rejected = set()
+    lines = settings.progress and log_lines(stream)
+    progress = RunProgress([
+        (seed, index, settings.specs[index // settings.repetitions].
+         keypoint_length()) for seed, index in tasks])
+    bars, reporter = settings.progress and not lines, None
+    if lines:
+        reporter = progress.event
 
     def store(seed: int, out: Dict) -> None:
         files[seed].save_record(out['record'], out['entry_status'])
@@ -362,21 +421,37 @@ def evaluate(settings: RunSettings, log: Callable = print) -> Dict:
             timing[key] += out[key]
         if out['entry_status'] == 'Rejected':
             rejected.add(seed)
-        rec = out['record']
-        log(f"seed {seed} {rec['route_id']} (index {rec['index']}): "
-            f"{rec['status']}, DS {rec['scores']['score_composed']:.2f} "
-            f"RC {rec['scores']['score_route']:.2f} "
-            f"IP {rec['scores']['score_penalty']:.3f}")
+        progress.route_end(seed, out)
 
     if workers <= 1:
         for seed, index in tasks:
             if seed in rejected:
                 continue
-            store(seed, _run_task(settings, seed, index))
+            store(seed, _run_task(settings, seed, index, bars, reporter))
     else:
-        with ProcessPoolExecutor(workers) as pool:
-            futures = {pool.submit(_run_task, settings, seed, index):
+        _run_in_workers(settings, tasks, workers, progress, lines, store, log)
+    for seed, results in files.items():
+        results.save_global()
+    return dict(files={seed: results_path(settings, seed)
+                       for seed in settings.seeds}, timing=timing,
+                backend=agent_report.get('backend'))
+
+
+def _run_in_workers(settings: RunSettings, tasks: List, workers: int,
+                    progress: RunProgress, lines: bool, store: Callable,
+                    log: Callable) -> None:
+    """The routes in ``workers`` processes; with ``lines``, their start and
+    heartbeat events come back through a queue and only this process
+    writes them (:func:`.progress.drain`)."""
+    queue = multiprocessing.Queue() if lines else None
+    drainer = None
+    try:
+        with ProcessPoolExecutor(workers, initializer=_init_worker,
+                                 initargs=(queue, )) as pool:
+            futures = {pool.submit(_worker_task, settings, seed, index):
                        (seed, index) for seed, index in tasks}
+            if lines:  # after the pool forked its workers
+                drainer = drain(queue, progress)
             for future in as_completed(futures):
                 seed, index = futures[future]
                 try:
@@ -384,94 +459,20 @@ def evaluate(settings: RunSettings, log: Callable = print) -> Dict:
                 except Exception as err:  # a lost worker: route missing
                     log(f'seed {seed} index {index}: worker failed '
                         f'({err!r}); the route counts 0')
-    for seed, results in files.items():
-        results.save_global()
-    return dict(files={seed: results_path(settings, seed)
-                       for seed in settings.seeds}, timing=timing)
+    finally:
+        if drainer is not None:
+            queue.put(None)
+            drainer.join(timeout=10.0)
 
 
-def _sensor_types(settings: RunSettings) -> List[str]:
+def _sensor_types(settings: RunSettings,
+                  report: Optional[Dict] = None) -> List[str]:
     """The agent's sensor types, from one agent built up front (so that a
-    set-up that cannot work stops the run before any route)."""
+    set-up that cannot work stops the run before any route); ``report``
+    gets the backend it drives with."""
     from .agents import check_agent_setup
     sensors = check_agent_setup(
         settings.agent, settings.config, settings.checkpoint,
         settings.device, settings.backend, settings.onnx_path,
-        settings.control_option)
+        settings.control_option, report)
     return [s['type'] for s in sensors]
-
-
-# -- summary -------------------------------------------------------------
-
-def _mean_std(values: Sequence[Optional[float]]) -> Optional[Dict]:
-    """Mean and sample std of the defined values (None: not defined, e.g.
-    a rate per km of a run that drove no distance); None if none is."""
-    values = [v for v in values if v is not None]
-    if not values:
-        return None
-    arr = np.asarray(values, np.float64)
-    std = float(arr.std(ddof=1)) if len(arr) > 1 else 0.0
-    return dict(mean=float(arr.mean()) if len(arr) else 0.0, std=std)
-
-
-def summarise(files: Dict[int, str], num_routes: int,
-              repetitions: int) -> Dict:
-    """Mean ± sample std over seeds × repetitions of DS, RC, IP, the
-    infractions per km driven and the agent's emergency-stop ticks (its
-    fail-safe braking on bad input or output, ``meta.emergency_stops`` of
-    each route record).
-
-    Missing routes count 0 in DS, RC and IP (as the leaderboard's). A
-    run's infractions per km are pooled over its routes: Σ count / Σ
-    km driven, a route having driven RC/100 · ``meta.route_length`` / 1000
-    km (the leaderboard's distance, without its 0.001 km floor). A run
-    that drove no distance (every RC 0) has no rate (None, ``n/a`` in the
-    table) and is left out of the rates' mean ± std. The results files'
-    ``global_record`` keeps the leaderboard's own per-route formula.
-    """
-    from ..leaderboard.results_file import read_results_json
-    keys = S.record_keys()
-    per_run = []
-    for seed, path in sorted(files.items()):
-        records = read_results_json(path)['_checkpoint']['records']
-        for rep in range(repetitions):
-            recs = [r for r in records if r['index'] % repetitions == rep]
-            ds = sum(r['scores']['score_composed'] for r in recs) / num_routes
-            rc = sum(r['scores']['score_route'] for r in recs) / num_routes
-            ip = sum(r['scores']['score_penalty'] for r in recs) / num_routes
-            km = sum(r['scores']['score_route'] / 100 *
-                     r['meta']['route_length'] / 1000 for r in recs)
-            per_km = {k: sum(len(r['infractions'].get(k, ()))
-                             for r in recs) / km if km > 0 else None
-                      for k in keys}
-            stops = sum(r['meta'].get('emergency_stops', 0) for r in recs)
-            per_run.append(dict(seed=seed, repetition=rep, DS=ds, RC=rc,
-                                IP=ip, km_driven=km, per_km=per_km,
-                                emergency_stops=stops,
-                                completed=sum(r['status'] == 'Completed'
-                                              for r in recs)))
-    out = dict(runs=per_run, num_routes=num_routes,
-               repetitions=repetitions, seeds=sorted(files))
-    for key in ('DS', 'RC', 'IP', 'emergency_stops'):
-        out[key] = _mean_std([r[key] for r in per_run])
-    out['per_km'] = {k: _mean_std([r['per_km'][k] for r in per_run])
-                     for k in keys}
-    return out
-
-
-def summary_table(summary: Dict, label: str = '') -> str:
-    """A markdown table of a summary."""
-    def ms(d, fmt='{:.2f}'):
-        if d is None:  # no run drove any distance
-            return 'n/a'
-        return f"{fmt.format(d['mean'])} ± {fmt.format(d['std'])}"
-    keys = list(summary['per_km'])
-    head = ['run', 'DS', 'RC', 'IP'] + [f'{short_name(k)}/km' for k in keys
-                                        ] + ['e-stops']
-    row = [label or '-', ms(summary['DS']), ms(summary['RC']),
-           ms(summary['IP'], '{:.3f}')] + [
-               ms(summary['per_km'][k]) for k in keys] + [
-                   ms(summary.get('emergency_stops'), '{:.1f}')]
-    lines = ['| ' + ' | '.join(head) + ' |',
-             '|' + '---|' * len(head), '| ' + ' | '.join(row) + ' |']
-    return '\n'.join(lines)

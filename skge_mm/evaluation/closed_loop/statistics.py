@@ -174,6 +174,8 @@ class ResultsFile:
             resumed, else None.
         run_settings: the file's top-level ``run_settings`` (the runner's
             settings, beside the leaderboard's fields), None if it has none.
+        route_subset: the file's top-level ``route_subset`` (a run of some
+            routes of the file), None if it has none.
     """
 
     def __init__(self, path: str, total_routes: int,
@@ -200,6 +202,17 @@ class ResultsFile:
     @run_settings.setter
     def run_settings(self, value: Dict) -> None:
         self.data['run_settings'] = value
+
+    @property
+    def route_subset(self) -> Optional[Dict]:
+        """The top-level ``route_subset`` of a run of some routes of its
+        route file (``run_checks.route_subset_record``), None for a run of
+        them all."""
+        return self.data.get('route_subset')
+
+    @route_subset.setter
+    def route_subset(self, value: Dict) -> None:
+        self.data['route_subset'] = value
 
     @property
     def records(self) -> List[Dict]:
@@ -238,7 +251,8 @@ class ResultsFile:
         self._write()
 
     def save_global(self) -> Dict:
-        """The global record, ``values``, ``labels``, entry status."""
+        """The global record, ``values``, ``labels``, entry status (a
+        file of a route subset is never ``eligible``)."""
         record = global_record(self.records, self.total)
         data = self.data
         data['_checkpoint']['global_record'] = record
@@ -255,6 +269,8 @@ class ResultsFile:
             entry_status, eligible = 'Finished with missing data', False
         elif any('Agent' in r['status'] for r in self.records):
             entry_status = 'Finished with agent errors'
+        if self.route_subset is not None:  # not the route file's run
+            eligible = False
         data['entry_status'], data['eligible'] = entry_status, eligible
         self._write()
         return record
