@@ -250,9 +250,6 @@ class RunSettings:
     Attributes:
         routes_file: the route file. specs: the routes to drive (every
             route of the file, or the subset ``route_ids``).
-        route_ids: the ids of ``specs`` when they are a subset of the
-            file's routes (``run_checks.select_routes``); None: every route.
-        file_routes: how many routes the file has (for a subset).
         agent: agent name (see :data:`~.agents.AGENT_NAMES`).
         config, checkpoint, device: for ``agent='model'``.
         backend, onnx_path: how the model runs (``AgentSettings``' fields
@@ -269,11 +266,12 @@ class RunSettings:
         progress: tqdm bars on a terminal, else start and heartbeat lines
             in the log (False: neither; the route end lines stay).
         heartbeat_s: least time between two heartbeat lines of a route, s.
+        route_ids: the ids of ``specs`` when they are a subset of the
+            file's routes (``run_checks.select_routes``); None: every route.
+        file_routes: how many routes the file has (for a subset).
     """
     routes_file: str
     specs: List[RouteSpec]
-    route_ids: Optional[List[str]] = None
-    file_routes: Optional[int] = None
     agent: str = 'expert'
     config: Optional[str] = None
     checkpoint: Optional[str] = None
@@ -290,6 +288,8 @@ class RunSettings:
     record: bool = False
     progress: bool = True
     heartbeat_s: float = HEARTBEAT_S
+    route_ids: Optional[List[str]] = None
+    file_routes: Optional[int] = None
 
 
 def results_path(settings: RunSettings, seed: int) -> str:
