@@ -28,6 +28,9 @@ __getattr__, __all__ = lazy_exports(__name__, {
         'BackendParity',
         'BackendParityError', 'InferenceBackend', 'InferenceBackendError',
         'batch_of', 'build_inference_backend'],
+    '.auto_backend': [
+        'AutoChoice', 'choose_backend', 'export_for_agent',
+        'onnx_cache_path'],
     '.parity': [
         'DiscreteDiff', 'ParityReport', 'TensorDiff', 'diff_table',
         'discrete_diff', 'judged_failures', 'seg_argmax_flips',
