@@ -94,12 +94,12 @@ def _timed(fn: Callable, times: List[float]) -> Callable:
 
 
 def _export(model: torch.nn.Module, crop_size: int, folder: str) -> str:
-    """The model's tensor mode as an ONNX file in ``folder``."""
-    from skge_mm.apis import DriverTensorModule, export_onnx
-    inputs = batch_of(model, startup_sample(crop_size))['inputs']
-    inputs = {k: v.cpu() for k, v in inputs.items()}
-    return export_onnx(DriverTensorModule(model.cpu()).eval(), inputs,
-                       osp.join(folder, 'agent_benchmark.onnx'))
+    """The model's tensor mode as an ONNX file in ``folder`` (the agent's
+    own export, :func:`skge_mm.apis.export_for_agent`)."""
+    from skge_mm.apis import export_for_agent
+    inputs = batch_of(model.cpu(), startup_sample(crop_size))['inputs']
+    return export_for_agent(model, inputs,
+                            osp.join(folder, 'agent_benchmark.onnx'))
 
 
 def start_backend(settings: AgentSettings, backend: str,
