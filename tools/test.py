@@ -3,9 +3,12 @@
     python tools/test.py CONFIG CHECKPOINT [--work-dir DIR] [--out FILE.json]
         [--cfg-options key=value ...] [--launcher none|pytorch]
 
-Writes the metrics as JSON (default: <work_dir>/test_metrics.json). The
-checkpoint must fit the config's model exactly (every key and shape): one of
-another architecture is an error naming the first mismatched keys. Expected
+Logs a progress line with an ETA every ``default_hooks.logger.interval``
+test iterations (5 in the model configs: ``Epoch(test) [5/75]  eta: ...``,
+docs/training.md#progress), then the metrics, and writes the metrics as
+JSON (default: <work_dir>/test_metrics.json). The checkpoint must fit the
+config's model exactly (every key and shape): one of another architecture
+is an error naming the first mismatched keys. Expected
 failures print one line ``error: <file or field>: <what>`` and exit with
 status 2, before any work and without leaving an output file.
 """

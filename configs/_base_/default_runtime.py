@@ -12,7 +12,7 @@ env_cfg = dict(
 
 default_hooks = dict(
     timer=dict(type='IterTimerHook'),
-    logger=dict(type='LoggerHook', interval=10, log_metric_by_epoch=True),
+    logger=dict(type='LoggerHook', interval=5, log_metric_by_epoch=True),
     param_scheduler=dict(type='ParamSchedulerHook'),
     # mmengine's CheckpointHook, but a kill during a save cannot lose the
     # last checkpoint (docs/reliability.md#checkpoints)
