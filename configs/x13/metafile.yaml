@@ -103,3 +103,21 @@ Models:
     Title: End-to-end Autonomous Driving with Semantic Depth Cloud Mapping and Multi-agent
     URL: https://doi.org/10.1109/TIV.2022.3185303
   Framework: PyTorch
+- Name: x13_smoke
+  In Collection: x13
+  Config: configs/x13/x13_smoke.py
+  Metadata:
+    Training Data: built-in synthetic world
+    Batch Size: 4
+    Epochs: 1
+    Architecture:
+    - EfficientNet-B3
+    - SDC BEV
+    - EfficientNet-B1
+    Training Resources: 'TBD'
+    Paper Row: x13 baseline (Natan & Miura)
+    Authors Run: x13
+  Paper:
+    Title: End-to-end Autonomous Driving with Semantic Depth Cloud Mapping and Multi-agent
+    URL: https://doi.org/10.1109/TIV.2022.3185303
+  Framework: PyTorch

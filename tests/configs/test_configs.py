@@ -35,6 +35,11 @@ CLOSED_LOOP_TWINS = {
     'swin-t_s14_bev_closed_loop': 'swin-t_s14_bev',
     'x13_closed_loop': 'x13',
 }
+#: smoke leaf -> the built-in-world leaf it shrinks (sizes only)
+SMOKE_TWINS = {
+    'swin-t_s14_bev_smoke': 'swin-t_s14_bev',
+    'x13_smoke': 'x13',
+}
 #: top-level names that mmengine's Runner (or Config) reads; anything else
 #: in a config would be a helper variable leaking into the saved config
 RUNNER_KEYS = (set(inspect.signature(Runner.__init__).parameters) -
@@ -57,12 +62,14 @@ def test_every_timm_config_has_its_twins():
     names = [p.stem for p in MODEL_CONFIGS]
     timm = {n for n in names if n.startswith('swin') and
             not n.endswith('_mmseg') and n not in REAL_DATA_TWINS and
-            n not in AUTHORS_CONFIGS and n not in CLOSED_LOOP_TWINS}
+            n not in AUTHORS_CONFIGS and n not in CLOSED_LOOP_TWINS and
+            n not in SMOKE_TWINS}
     assert {f'{n}_mmseg' for n in timm} <= set(names)
     assert set(REAL_DATA_TWINS.values()) <= set(names)
     assert set(REAL_DATA_TWINS) <= set(names)
     assert set(AUTHORS_CONFIGS) <= set(names)
     assert set(CLOSED_LOOP_TWINS) <= set(names)
+    assert set(SMOKE_TWINS) <= set(names)
 
 
 def test_no_environment_switch_in_configs():
@@ -137,6 +144,25 @@ def test_data_and_schedule_follow_the_config_tree(path):
         assert cfg.model == twin.model
         assert cfg.optim_wrapper == twin.optim_wrapper
         assert cfg.param_scheduler == twin.param_scheduler
+    elif path.stem in SMOKE_TWINS:
+        # the twin on less data of its own for 1 epoch: nothing else differs
+        assert f'./{SMOKE_TWINS[path.stem]}.py' in bases
+        twin = Config.fromfile(str(_path(SMOKE_TWINS[path.stem])))
+        assert (train.data_root == val.data_root == test.data_root ==
+                'data/synthetic_carla_smoke')
+        assert cfg.train_cfg == dict(twin.train_cfg, max_epochs=1)
+        for split in ('train', 'val', 'test'):
+            ours = cfg[f'{split}_dataloader'].to_dict()
+            theirs = twin[f'{split}_dataloader'].to_dict()
+            data, twin_data = ours.pop('dataset'), theirs.pop('dataset')
+            assert ours == theirs, split  # loader: batch size, workers, ...
+            assert data.pop('synthetic')['seed'] == twin_data.pop(
+                'synthetic')['seed'], split
+            data.pop('data_root'), twin_data.pop('data_root')
+            assert data == twin_data, split
+        for key in set(cfg.keys()) | set(twin.keys()):
+            if not key.endswith(('_dataloader', 'train_cfg')):
+                assert cfg.get(key) == twin.get(key), key
     else:
         assert 'x13_carla.py' not in bases and 'x13_plateau.py' not in bases
         assert {train.type, val.type, test.type} == {'SyntheticCarlaDataset'}
