@@ -712,7 +712,8 @@ Models:
     - SDC BEV
     - Swin-T
     - Stage-skip
-    Training Resources: 'TBD'
+    Training Resources: '2-core x86_64 CPU, no GPU, 2 threads: 43 s from a
+      fresh clone'
     Paper Row: SKGE-Swin-tiny, stage 1→4 (proposed)
     Swin Encoder: B (BEV)
     Swin Impl: timm

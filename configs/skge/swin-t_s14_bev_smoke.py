@@ -2,7 +2,7 @@
 # pipeline, schedule and hooks on a tiny slice of the built-in world.
 # `python tools/train.py configs/skge/swin-t_s14_bev_smoke.py` generates its
 # data, trains, validates, and saves a checkpoint and a validation panel in
-# about a minute on a 2-core CPU (docs/get_started.md#smoke-run). Only sizes
+# under a minute on a 2-core CPU (docs/get_started.md#smoke-run). Only sizes
 # change below; its metrics mean nothing (one epoch on 20 samples).
 _base_ = ['./swin-t_s14_bev.py']
 

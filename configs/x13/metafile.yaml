@@ -114,7 +114,8 @@ Models:
     - EfficientNet-B3
     - SDC BEV
     - EfficientNet-B1
-    Training Resources: 'TBD'
+    Training Resources: '2-core x86_64 CPU, no GPU, 2 threads: 36 s from a
+      fresh clone'
     Paper Row: x13 baseline (Natan & Miura)
     Authors Run: x13
   Paper:

@@ -1,7 +1,7 @@
 # Smoke run of x13 (./x13.py): the same model, data pipeline, schedule and
 # hooks on a tiny slice of the built-in world.
 # `python tools/train.py configs/x13/x13_smoke.py` generates its data,
-# trains, validates, and saves a checkpoint and a validation panel in about
+# trains, validates, and saves a checkpoint and a validation panel in under
 # a minute on a 2-core CPU (docs/get_started.md#smoke-run). Only sizes
 # change below; its metrics mean nothing (one epoch on 20 samples).
 _base_ = ['./x13.py']
