@@ -14,6 +14,9 @@ __getattr__, __all__ = lazy_exports(__name__, {
     '.driving_targets': [
         'TARGET_FIELDS', 'has_driving_gt', 'sample_fields', 'sample_name',
         'stack_driving_targets', 'stack_values'],
+    '.output_liveness': [
+        'BOUNDED_OUTPUTS', 'CONSTANT_ATOL', 'BoundedOutput', 'DeadOutput',
+        'OutputRanges', 'bounded_values'],
     '.seg_tags': [
         'map_extra_tags', 'tags_to_onehot'],
 })

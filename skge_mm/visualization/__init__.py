@@ -17,7 +17,7 @@ __getattr__, __all__ = lazy_exports(__name__, {
     '.drive_video': [
         'TICK_S', 'render_drive'],
     '.driving_panel': [
-        'draw_driving_panel', 'save_png'],
+        'draw_driving_panel', 'save_png', 'stamp_warnings'],
     '.ego_projection': [
         'X13_FRONT_CAMERA', 'FrontCameraRig', 'ego_to_bev', 'project_to_crop'],
     '.optional_tensorboard': [

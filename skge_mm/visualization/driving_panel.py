@@ -5,6 +5,7 @@ safe inside training processes).
 """
 from typing import Dict, Optional, Sequence, Union
 
+import cv2
 import mmcv
 import numpy as np
 import torch
@@ -14,6 +15,7 @@ from matplotlib.patches import Patch
 
 from skge_mm.structures import (CARLA_CLASSES, NUM_SEG_CLASSES,
                                 DrivingDataSample, map_extra_tags)
+from .drive_frames import outlined_text
 from .ego_projection import (X13_FRONT_CAMERA, FrontCameraRig, ego_to_bev,
                              project_to_crop)
 from .seg_colors import PALETTE, colorize_bev, colorize_scores, colorize_tags
@@ -25,6 +27,9 @@ _WAYPOINT_STYLE = {
     'gt': dict(color='#00e676', marker='o', label='true waypoints'),
     'pred': dict(color='#ff1744', marker='X', label='predicted waypoints'),
 }
+#: colour (RGB) and OpenCV font scale of the dead-output warnings
+_WARNING_RGB = (255, 40, 40)
+_WARNING_SCALE = 0.7
 #: controls bar chart rows: label, prediction field, ground-truth field
 _CONTROLS = (('steer', 'pred_steer', 'gt_steer'),
              ('throttle', 'pred_throttle', 'gt_throttle'),
@@ -250,6 +255,35 @@ def draw_driving_panel(sample: DrivingDataSample,
     fig.tight_layout()
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def stamp_warnings(image: np.ndarray, lines: Sequence[str]) -> np.ndarray:
+    """A copy of a picture with warning ``lines`` in red, top right.
+
+    Used on panels whose model has dead outputs, e.g. ``'steer constant
+    -1.000 over 35 frames'`` (docs/training.md#dead-outputs); written with
+    :func:`~.drive_frames.outlined_text`.
+
+    Args:
+        image: uint8 RGB ``[H, W, 3]`` (a :func:`draw_driving_panel`
+            picture: its top-right corner is the empty top of the class
+            legend).
+        lines: the warnings, one per line.
+
+    Returns:
+        uint8 RGB ``[H, W, 3]``; ``image`` itself when there are no lines.
+    """
+    if not lines:
+        return image
+    stamped = np.ascontiguousarray(image[..., :3]).copy()
+    width = stamped.shape[1]
+    for i, line in enumerate(lines):
+        (text_w, _), _ = cv2.getTextSize(line, cv2.FONT_HERSHEY_SIMPLEX,
+                                         _WARNING_SCALE, 1)
+        outlined_text(stamped, line, (max(width - text_w - 12, 4),
+                                      28 + 26 * i), _WARNING_SCALE,
+                      _WARNING_RGB)
+    return stamped
 
 
 def save_png(image: np.ndarray, path: str) -> None:

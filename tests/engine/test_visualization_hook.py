@@ -114,3 +114,55 @@ def test_hook_arguments_and_panel_limit(tmp_path):
         outputs = model(batch['inputs'], batch['data_samples'], 'predict')
         hook.after_val_iter(runner, idx, batch, outputs)
     assert len(list((tmp_path / 'vis' / 'epoch_0').glob('*.png'))) == 1
+
+
+class LiveStandIn(PredictStandIn):
+    """The stand-in, but its controls and flags vary from frame to frame."""
+
+    def forward(self, inputs, data_samples=None, mode='tensor'):
+        data_samples = super().forward(inputs, data_samples, mode)
+        for sample in data_samples:
+            value = torch.tensor(0.1 + 0.1 * sample.metainfo['frame'])
+            sample.set_data({f'pred_{k}': value for k in (
+                'steer', 'throttle', 'brake', 'red_light', 'stop_sign')})
+        return data_samples
+
+
+def _red_pixels(image_bgr):
+    """Pure-red pixels in the panel's top-right corner (the warnings)."""
+    corner = image_bgr[:160, 1000:]
+    b, g, r = (corner[..., i].astype(int) for i in range(3))
+    return int(((r > 200) & (g < 90) & (b < 90)).sum())
+
+
+@pytest.mark.parametrize('model,dead', [(PredictStandIn, True),
+                                        (LiveStandIn, False)],
+                         ids=['constant_outputs', 'live_outputs'])
+def test_dead_outputs_are_written_on_the_panels(tmp_path, model, dead):
+    runner = Runner(
+        model=model(),
+        work_dir=str(tmp_path),
+        experiment_name=f'vis_dead_{dead}_{id(tmp_path)}',
+        val_dataloader=dict(dataset=FrameDataset(), batch_size=2,
+                            sampler=dict(type='DefaultSampler',
+                                         shuffle=False),
+                            collate_fn=dict(type='pseudo_collate')),
+        val_cfg=dict(),
+        val_evaluator=dict(type='DrivingMetric'),
+        custom_hooks=[dict(type='DrivingVisualizationHook', interval=2)],
+        visualizer=dict(type='Visualizer',
+                        vis_backends=[dict(type='LocalVisBackend')]),
+        default_scope='mmseg')
+    metrics = runner.val()
+    assert metrics['driving/dead_outputs'] == (5 if dead else 0)
+    pngs = sorted((tmp_path / 'vis' / 'epoch_0').glob('*.png'))
+    assert [p.name for p in pngs] == ['00000_routes_town05-a_0.png',
+                                      '00002_routes_town05-a_4.png']
+    for png in pngs:
+        red = _red_pixels(cv2.imread(str(png)))
+        assert (red > 200) if dead else (red == 0), (png.name, red)
+    # the visualizer got the pictures as written, warnings included
+    sent = sorted(tmp_path.rglob('vis_image/*.png'))
+    assert [p.name for p in sent] == ['driving_panel_00000_0.png',
+                                      'driving_panel_00002_0.png']
+    assert (cv2.imread(str(sent[0])) == cv2.imread(str(pngs[0]))).all()

@@ -12,7 +12,8 @@ from skge_mm.structures import CARLA_PALETTE, DrivingDataSample
 from skge_mm.visualization import (X13_FRONT_CAMERA, colorize_bev,
                                    colorize_scores, colorize_tags,
                                    draw_driving_panel, ego_to_bev,
-                                   prediction_bev, project_to_crop, save_png)
+                                   prediction_bev, project_to_crop, save_png,
+                                   stamp_warnings)
 from skge_mm.visualization.seg_colors import BEV_PAINT_ORDER
 
 FOCAL = 400 / (2 * math.tan(math.radians(50)))  # 167.82 px
@@ -170,3 +171,18 @@ def test_panel_of_a_prediction_without_ground_truth():
     image = draw_driving_panel(sample, np.zeros((256, 256, 3), np.uint8),
                                figsize=(8, 4), dpi=50)
     assert image.shape == (200, 400, 3)
+
+
+def test_stamp_warnings_writes_red_lines_top_right():
+    image = np.full((800, 1600, 3), 255, np.uint8)
+    assert stamp_warnings(image, []) is image
+    lines = ['steer constant -1.000 over 35 frames',
+             'brake constant +0.000 over 35 frames']
+    stamped = stamp_warnings(image, lines)
+    assert stamped.shape == image.shape and stamped.dtype == np.uint8
+    assert (image == 255).all()  # the input is left as it was
+    red = (stamped[..., 0] > 200) & (stamped[..., 1] < 90) & (
+        stamped[..., 2] < 90)
+    rows, cols = np.nonzero(red)
+    assert len(rows) > 200
+    assert rows.max() < 80 and cols.min() > 1000  # two lines, top right

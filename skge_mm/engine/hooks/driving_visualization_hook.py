@@ -2,12 +2,13 @@
 import os.path as osp
 from typing import Optional, Sequence
 
+import mmcv
 from mmengine.dist import is_main_process
 from mmengine.hooks import Hook
 from mmseg.registry import HOOKS
 
-from skge_mm.structures import DrivingDataSample
-from skge_mm.visualization.driving_panel import save_png
+from skge_mm.structures import DrivingDataSample, OutputRanges
+from skge_mm.visualization.driving_panel import save_png, stamp_warnings
 from skge_mm.visualization.prediction_panel import (panel_file_name,
                                                     prediction_panel)
 
@@ -29,6 +30,14 @@ class DrivingVisualizationHook(Hook):
     the model's own ``sdc`` from ``pred_seg`` and the batch's depth
     (:func:`~skge_mm.visualization.prediction_panel.prediction_bev`): the
     same grid the model used, for milliseconds instead of a second forward.
+
+    Dead outputs (docs/training.md#dead-outputs): the hook follows the range
+    of every bounded output over all the validation frames this process
+    sees (:class:`~skge_mm.structures.OutputRanges`, the check
+    ``DrivingMetric`` reports as ``dead_outputs``); when one is constant,
+    the run's panels get it written on them in red after the last batch,
+    e.g. ``steer constant -1.000 over 35 frames``. So panels are sent to
+    the visualizer after the last batch, too.
 
     Args:
         interval: draw batches ``0, interval, 2 * interval, ...`` of each
@@ -54,6 +63,8 @@ class DrivingVisualizationHook(Hook):
         self.max_panels = max_panels
         self.send_to_visualizer = send_to_visualizer
         self._drawn = 0
+        self._ranges = OutputRanges()
+        self._panels = []
 
     @staticmethod
     def _epoch(runner) -> int:
@@ -64,6 +75,9 @@ class DrivingVisualizationHook(Hook):
 
     def before_val_epoch(self, runner) -> None:
         self._drawn = 0
+        self._ranges = OutputRanges()
+        #: (file, visualizer name, epoch) of this run's panels
+        self._panels = []
 
     def after_val_iter(self,
                        runner,
@@ -71,8 +85,10 @@ class DrivingVisualizationHook(Hook):
                        data_batch: Optional[dict] = None,
                        outputs: Optional[Sequence[DrivingDataSample]] = None
                        ) -> None:
-        if (batch_idx % self.interval or not outputs or data_batch is None
-                or not is_main_process()):
+        if not outputs or not is_main_process():
+            return
+        self._ranges.add_samples(outputs)
+        if batch_idx % self.interval or data_batch is None:
             return
         if self.max_panels is not None and self._drawn >= self.max_panels:
             return
@@ -80,11 +96,25 @@ class DrivingVisualizationHook(Hook):
         inputs = {key: value[0] for key, value in data_batch['inputs'].items()}
         image = prediction_panel(runner.model, sample, inputs)
         epoch = self._epoch(runner)
-        save_png(image, osp.join(runner.work_dir, self.out_dir,
-                                 f'epoch_{epoch}',
-                                 panel_file_name(batch_idx, sample)))
-        if self.send_to_visualizer:
-            # no '/' in the name: LocalVisBackend writes it as a file name
-            runner.visualizer.add_image(f'driving_panel_{batch_idx:05d}',
-                                        image, step=epoch)
+        path = osp.join(runner.work_dir, self.out_dir, f'epoch_{epoch}',
+                        panel_file_name(batch_idx, sample))
+        save_png(image, path)
+        # no '/' in the name: LocalVisBackend writes it as a file name
+        self._panels.append((path, f'driving_panel_{batch_idx:05d}', epoch))
         self._drawn += 1
+
+    def after_val_epoch(self, runner, metrics=None) -> None:
+        """Write the dead outputs on the panels, send them on."""
+        if not is_main_process():
+            return
+        warnings = [dead.short() for dead in self._ranges.dead()]
+        panels, self._panels = self._panels, []
+        if not warnings and not self.send_to_visualizer:
+            return
+        for path, name, epoch in panels:
+            image = mmcv.imread(path, channel_order='rgb')
+            if warnings:
+                image = stamp_warnings(image, warnings)
+                save_png(image, path)
+            if self.send_to_visualizer:
+                runner.visualizer.add_image(name, image, step=epoch)

@@ -12,8 +12,8 @@ from mmengine.logging import print_log
 from mmseg.registry import METRICS
 from prettytable import PrettyTable
 
-from skge_mm.structures import (CARLA_CLASSES, sample_fields,
-                                stack_driving_targets)
+from skge_mm.structures import (CARLA_CLASSES, OutputRanges, bounded_values,
+                                sample_fields, stack_driving_targets)
 
 #: (metric name, prediction field, target key) of the MAE tasks
 _MAE_TASKS = (('wp_mae', 'pred_waypoints', 'waypoints'),
@@ -54,6 +54,13 @@ class DrivingMetric(BaseMetric):
     training) averaged over batches, and their sum: x13's model-selection
     criterion. Samples without ``task_losses`` (a model that does not
     attach them) get every metric but these.
+
+    ``dead_outputs``: how many bounded outputs (steer, throttle, brake, red
+    light, stop sign) are constant over the whole set, ``max - min < 1e-6``
+    after the head's output mapping
+    (:class:`~skge_mm.structures.OutputRanges`); each one also gets a
+    warning line naming the head and the output
+    (docs/training.md#dead-outputs).
 
     Inputs (``process``): data samples from ``SKGEDriver`` predict mode,
     holding ``pred_seg [23, H, W]`` probabilities, ``pred_waypoints [3, 2]``
@@ -126,6 +133,7 @@ class DrivingMetric(BaseMetric):
                 diff = (_tensor(sample[pred_key]).cpu() -
                         targets[key][i]).abs()
                 entry[name] = float(1 - torch.round(diff))
+            entry['bounded'] = bounded_values(sample)
             self.results.append(entry)
         self.results[first]['batch_losses'] = self._batch_losses(
             data_samples)
@@ -157,6 +165,7 @@ class DrivingMetric(BaseMetric):
                       "model's predict mode adds them), so there is no "
                       'val_total_loss', logger='current',
                       level=logging.WARNING)
+        metrics['dead_outputs'] = float(self._dead_outputs(samples))
         inter = np.sum([s['class_inter'] for s in samples], axis=0)
         union = np.sum([s['class_union'] for s in samples], axis=0)
         for name, i, u in zip(CARLA_CLASSES, inter, union):
@@ -164,6 +173,18 @@ class DrivingMetric(BaseMetric):
             metrics[f'iou_{name}'] = float(i / u) if u else float('nan')
         self._log_table(metrics, num_samples=len(samples))
         return metrics
+
+    @staticmethod
+    def _dead_outputs(samples: List[dict]) -> int:
+        """Warn once per bounded output constant over ``samples``."""
+        ranges = OutputRanges()
+        for sample in samples:
+            ranges.add(sample.get('bounded', {}))
+        dead = ranges.dead()
+        for output in dead:
+            print_log(f'DrivingMetric: {output.message()}', logger='current',
+                      level=logging.WARNING)
+        return len(dead)
 
     @staticmethod
     def _log_table(metrics: Dict[str, float], num_samples: int) -> None:
