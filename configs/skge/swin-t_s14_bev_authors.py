@@ -22,7 +22,10 @@ model = dict(
         backbone=dict(impl='mmseg', window_size=7, drop_path_rate=0.2,
                       patch_padding=1, patch_bias=False, out_indices=(0, 3)),
         neck=dict(fusion='concat', in_stages=(1, 4), resize_mode='bilinear',
-                  concat_order='source_first')))
+                  concat_order='source_first')),
+    # x13's init of the control MLP (PyTorch's default bias), not the
+    # active-unit bias of configs/_base_/models/x13.py
+    head=dict(control_out_bias=None))
 
 # "__" names are local to this file (mmengine drops them on load); the
 # pipeline of configs/_base_/datasets/x13_carla.py with x13's depth rounding

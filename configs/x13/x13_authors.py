@@ -13,7 +13,10 @@ _base_ = ['./x13_transfuser.py']
 
 model = dict(
     data_preprocessor=dict(normalize='x13'),
-    rgb_encoder=dict(backbone=dict(pretrained=True)))
+    rgb_encoder=dict(backbone=dict(pretrained=True)),
+    # x13's init of the control MLP (PyTorch's default bias), not the
+    # active-unit bias of configs/_base_/models/x13.py
+    head=dict(control_out_bias=None))
 
 # "__" names are local to this file (mmengine drops them on load); the
 # pipeline of configs/_base_/datasets/x13_carla.py with x13's depth rounding

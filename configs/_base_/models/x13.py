@@ -18,7 +18,12 @@ model = dict(
     bev_encoder=dict(
         backbone=dict(type='X13EfficientNet', arch='b1', in_channels=23,
                       out_indices=(8, ), kaiming=True)),
-    head=dict(type='MultiTaskDrivingHead'),
+    # the control MLP's last Linear starts with bias 0.5 on its three ReLU
+    # units (steer 0, throttle 0.375, brake 0.5: the middle of each target
+    # range), so they start active; x13's PyTorch default bias can start the
+    # steer unit dead on every frame (docs/training.md#dead-outputs). The
+    # *_authors configs keep x13's init: control_out_bias=None.
+    head=dict(type='MultiTaskDrivingHead', control_out_bias=(0.5, 0.5, 0.5)),
     # the 7 task losses (docs/training.md#losses): BCE + Dice on the seg
     # probabilities, L1 on waypoints (m), controls and the two flags
     losses=dict(

@@ -1,5 +1,5 @@
 """All of x13's driving outputs from the two encoder bottlenecks."""
-from typing import Dict, Optional
+from typing import Dict, Optional, Sequence
 
 from mmengine.model import BaseModule
 from mmseg.registry import MODELS
@@ -33,6 +33,8 @@ class MultiTaskDrivingHead(BaseModule):
         control_channels: first Linear of the control MLP (136).
         num_waypoints: predicted waypoints (3).
         max_throttle: throttle scale of the control MLP (0.75).
+        control_out_bias: initial bias of the control MLP's last Linear
+            (:class:`ControlMLPHead` ``out_bias``); None: x13's init.
         init_cfg: mmengine init config.
 
     Inputs of :meth:`forward`: ``rgb [B, rgb_channels, h, w]``,
@@ -53,6 +55,7 @@ class MultiTaskDrivingHead(BaseModule):
                  control_channels: int = 136,
                  num_waypoints: int = 3,
                  max_throttle: float = 0.75,
+                 control_out_bias: Optional[Sequence[float]] = None,
                  init_cfg: Optional[Dict] = None) -> None:
         super().__init__(init_cfg=init_cfg)
         self.traffic = TrafficStateHead(rgb_channels, hidden_channels)
@@ -60,7 +63,7 @@ class MultiTaskDrivingHead(BaseModule):
                                         fusion_channels, hidden_channels)
         self.waypoint = GRUWaypointHead(hidden_channels, num_waypoints)
         self.control = ControlMLPHead(hidden_channels, control_channels,
-                                      max_throttle)
+                                      max_throttle, out_bias=control_out_bias)
 
     def forward(self, rgb: Tensor, bev: Tensor, target_point: Tensor,
                 speed: Tensor) -> Dict[str, Tensor]:
