@@ -80,7 +80,7 @@ def test_multitask_head_passes_control_out_bias():
     ('configs/x13/x13.py', ACTIVE),
     ('configs/skge/swin-t_s14_bev_authors.py', None),
     ('configs/x13/x13_authors.py', None),
-])
+], ids=['main_job', 'x13', 'swin-t_authors', 'x13_authors'])
 def test_main_jobs_start_active_and_authors_keep_x13s_init(config, bias):
     head = Config.fromfile(str(REPO / config)).model.head
     assert head.type == 'MultiTaskDrivingHead'
