@@ -4,6 +4,9 @@
 # demo schedule; swin-t_s14_bev_transfuser.py trains it on the real data.
 # The model is the base's unchanged (its defaults are this row:
 # impl='timm', arch='tiny', skips=[(1, 4)], out_stage=4).
+# The control head starts with its ReLU units active: the base model sets
+# head=dict(control_out_bias=(0.5, 0.5, 0.5)), steer starting at 0
+# (docs/training.md#dead-outputs; the *_authors configs keep x13's init).
 _base_ = [
     '../_base_/models/skge_swin_bev.py',
     '../_base_/datasets/synthetic_world.py',

@@ -4,10 +4,12 @@ docs/training.md#dead-outputs. The "old recipe" is a control head whose
 steer unit's pre-activation is negative on every frame (bias -10), as the
 main job's seed-0 init was before its control head got ``out_bias``.
 """
+import logging
 import math
 
 import torch
 from mmengine.evaluator import Evaluator
+from mmengine.logging import MMLogger
 from mmseg.registry import MODELS
 
 from skge_mm.evaluation.metrics import driving_metric
@@ -68,7 +70,8 @@ def _validate(head, monkeypatch):
     for start in range(0, FRAMES, 4):  # three loader batches
         evaluator.process(samples[start:start + 4])
     metrics = evaluator.evaluate(FRAMES)
-    warnings = [m for m, level in logged if 'dead output' in m]
+    warnings = [m for m, level in logged
+                if 'dead output' in m and level == logging.WARNING]
     return metrics, warnings
 
 
@@ -83,6 +86,21 @@ def test_metric_warns_on_the_old_recipe_dead_steer_unit(monkeypatch):
             f'-1.000 over {FRAMES} frames') in line
     assert 'ReLU unit 0 is zero on every frame' in line
     assert 'targets +0.000..+0.200' in line
+
+
+def test_every_validation_warns_in_the_log(tmp_path):
+    """mmengine's logger drops a WARNING it has logged before: the lines of
+    two validations must differ to reach the log file."""
+    log = tmp_path / 'run.log'
+    MMLogger.get_instance(f'dead_outputs_{id(tmp_path)}', log_file=str(log))
+    evaluator = Evaluator(dict(type='DrivingMetric'))
+    samples = _samples(_head(-10.0))
+    for _ in range(2):
+        evaluator.process(samples)
+        evaluator.evaluate(FRAMES)
+    lines = [line for line in log.read_text().splitlines()
+             if 'dead output: head.control (ControlMLPHead) steer' in line]
+    assert len(lines) == 2 and lines[0] != lines[1]
 
 
 def test_metric_is_silent_on_a_live_head(monkeypatch):

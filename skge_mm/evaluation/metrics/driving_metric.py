@@ -8,7 +8,7 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 import torch
 from mmengine.evaluator import BaseMetric
-from mmengine.logging import print_log
+from mmengine.logging import MessageHub, print_log
 from mmseg.registry import METRICS
 from prettytable import PrettyTable
 
@@ -88,6 +88,7 @@ class DrivingMetric(BaseMetric):
                  prefix: Optional[str] = None) -> None:
         super().__init__(collect_device=collect_device, prefix=prefix)
         self.map_extra_tags = map_extra_tags
+        self._evaluations = 0
 
     @staticmethod
     def _batch_losses(data_samples: Sequence[dict]
@@ -174,16 +175,30 @@ class DrivingMetric(BaseMetric):
         self._log_table(metrics, num_samples=len(samples))
         return metrics
 
-    @staticmethod
-    def _dead_outputs(samples: List[dict]) -> int:
+    def _evaluation_name(self) -> str:
+        """``'after epoch E (iteration I)'`` in a training run, else
+        ``'evaluation N'``: mmengine's logger drops a WARNING whose text it
+        has logged before, so each evaluation's lines must differ."""
+        self._evaluations += 1
+        try:
+            info = MessageHub.get_current_instance().runtime_info
+        except RuntimeError:  # no message hub was ever created
+            info = {}
+        if info.get('epoch') is not None and info.get('iter') is not None:
+            return (f'after epoch {info["epoch"] + 1} (iteration '
+                    f'{info["iter"] + 1})')
+        return f'evaluation {self._evaluations}'
+
+    def _dead_outputs(self, samples: List[dict]) -> int:
         """Warn once per bounded output constant over ``samples``."""
         ranges = OutputRanges()
         for sample in samples:
             ranges.add(sample.get('bounded', {}))
         dead = ranges.dead()
+        when = self._evaluation_name() if dead else ''
         for output in dead:
-            print_log(f'DrivingMetric: {output.message()}', logger='current',
-                      level=logging.WARNING)
+            print_log(f'DrivingMetric {when}: {output.message()}',
+                      logger='current', level=logging.WARNING)
         return len(dead)
 
     @staticmethod
