@@ -29,7 +29,9 @@ _WAYPOINT_STYLE = {
 }
 #: colour (RGB) and OpenCV font scale of the dead-output warnings
 _WARNING_RGB = (255, 40, 40)
-_WARNING_SCALE = 0.7
+_WARNING_SCALE = 0.65
+#: pixels between the warnings' baselines
+_WARNING_STEP = 26
 #: controls bar chart rows: label, prediction field, ground-truth field
 _CONTROLS = (('steer', 'pred_steer', 'gt_steer'),
              ('throttle', 'pred_throttle', 'gt_throttle'),
@@ -258,16 +260,17 @@ def draw_driving_panel(sample: DrivingDataSample,
 
 
 def stamp_warnings(image: np.ndarray, lines: Sequence[str]) -> np.ndarray:
-    """A copy of a picture with warning ``lines`` in red, top right.
+    """A copy of a picture with warning ``lines`` in red, bottom right.
 
     Used on panels whose model has dead outputs, e.g. ``'steer constant
     -1.000 over 35 frames'`` (docs/training.md#dead-outputs); written with
-    :func:`~.drive_frames.outlined_text`.
+    :func:`~.drive_frames.outlined_text`, right-aligned, the last line
+    ``_WARNING_STEP`` pixels above the bottom.
 
     Args:
         image: uint8 RGB ``[H, W, 3]`` (a :func:`draw_driving_panel`
-            picture: its top-right corner is the empty top of the class
-            legend).
+            picture: its bottom-right corner is the empty part of the
+            sample-info box, under the text, right of the controls).
         lines: the warnings, one per line.
 
     Returns:
@@ -276,12 +279,13 @@ def stamp_warnings(image: np.ndarray, lines: Sequence[str]) -> np.ndarray:
     if not lines:
         return image
     stamped = np.ascontiguousarray(image[..., :3]).copy()
-    width = stamped.shape[1]
+    height, width = stamped.shape[:2]
     for i, line in enumerate(lines):
         (text_w, _), _ = cv2.getTextSize(line, cv2.FONT_HERSHEY_SIMPLEX,
                                          _WARNING_SCALE, 1)
+        baseline = height - _WARNING_STEP * (len(lines) - i)
         outlined_text(stamped, line, (max(width - text_w - 12, 4),
-                                      28 + 26 * i), _WARNING_SCALE,
+                                      max(baseline, 16)), _WARNING_SCALE,
                       _WARNING_RGB)
     return stamped
 

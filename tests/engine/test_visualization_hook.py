@@ -129,8 +129,8 @@ class LiveStandIn(PredictStandIn):
 
 
 def _red_pixels(image_bgr):
-    """Pure-red pixels in the panel's top-right corner (the warnings)."""
-    corner = image_bgr[:160, 1000:]
+    """Pure-red pixels in the panel's bottom-right corner (the warnings)."""
+    corner = image_bgr[-160:, 1000:]
     b, g, r = (corner[..., i].astype(int) for i in range(3))
     return int(((r > 200) & (g < 90) & (b < 90)).sum())
 

@@ -173,7 +173,7 @@ def test_panel_of_a_prediction_without_ground_truth():
     assert image.shape == (200, 400, 3)
 
 
-def test_stamp_warnings_writes_red_lines_top_right():
+def test_stamp_warnings_writes_red_lines_bottom_right():
     image = np.full((800, 1600, 3), 255, np.uint8)
     assert stamp_warnings(image, []) is image
     lines = ['steer constant -1.000 over 35 frames',
@@ -185,4 +185,4 @@ def test_stamp_warnings_writes_red_lines_top_right():
         stamped[..., 2] < 90)
     rows, cols = np.nonzero(red)
     assert len(rows) > 200
-    assert rows.max() < 80 and cols.min() > 1000  # two lines, top right
+    assert rows.min() > 720 and cols.min() > 1000  # two lines, bottom right

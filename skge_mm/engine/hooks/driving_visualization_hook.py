@@ -35,9 +35,9 @@ class DrivingVisualizationHook(Hook):
     of every bounded output over all the validation frames this process
     sees (:class:`~skge_mm.structures.OutputRanges`, the check
     ``DrivingMetric`` reports as ``dead_outputs``); when one is constant,
-    the run's panels get it written on them in red after the last batch,
-    e.g. ``steer constant -1.000 over 35 frames``. So panels are sent to
-    the visualizer after the last batch, too.
+    the run's panels get it written on them in red (bottom right) after
+    the last batch, e.g. ``steer constant -1.000 over 35 frames``. So
+    panels are sent to the visualizer after the last batch, too.
 
     Args:
         interval: draw batches ``0, interval, 2 * interval, ...`` of each
