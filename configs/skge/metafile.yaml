@@ -443,9 +443,9 @@ Models:
   - Task: End-to-end driving
     Dataset: built-in synthetic world, Synth05_tiny validation, epoch 10
     Metrics:
-      Waypoint MAE (m): 0.775
-      Steer MAE: 0.104
-      Seg IoU: 0.402
+      Waypoint MAE (m): 1.493
+      Steer MAE: 0.185
+      Seg IoU: 0.415
   Config: configs/skge/swin-t_s14_bev.py
   Metadata:
     Training Data: built-in synthetic world
