@@ -10,8 +10,3 @@ _base_ = [
 ]
 
 train_cfg = dict(max_epochs=1)
-
-# The closed-loop rows were trained and measured with x13's control-head
-# init (docs/evaluation.md#trained-models), not the active-unit bias of
-# configs/_base_/models/x13.py (docs/training.md#dead-outputs).
-model = dict(head=dict(control_out_bias=None))
