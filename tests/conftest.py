@@ -89,3 +89,14 @@ def synthetic_route_root(synthetic_route_base, tmp_path, monkeypatch):
     monkeypatch.setenv('SKGE_MM_CACHE_DIR', str(tmp_path / 'cache'))
     shutil.copytree(synthetic_route_base, tmp_path / 'data')
     return tmp_path / 'data'
+
+
+@pytest.fixture
+def meas_root(synthetic_route_base, tmp_path, monkeypatch):
+    """Only the measurements folders of ``synthetic_route_base`` (fast to
+    copy and to index), with its own index cache."""
+    monkeypatch.setenv('SKGE_MM_CACHE_DIR', str(tmp_path / 'cache'))
+    for src in synthetic_route_base.glob('*/*/measurements'):
+        shutil.copytree(
+            src, tmp_path / 'data' / src.relative_to(synthetic_route_base))
+    return tmp_path / 'data'

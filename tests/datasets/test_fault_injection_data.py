@@ -74,15 +74,6 @@ def root(synthetic_route_root):
 
 
 @pytest.fixture
-def meas_root(synthetic_route_base, tmp_path, monkeypatch):
-    """Only the measurements folder (fast to copy and to index)."""
-    monkeypatch.setenv('SKGE_MM_CACHE_DIR', str(tmp_path / 'cache'))
-    src = synthetic_route_base / TOWN / ROUTE / 'measurements'
-    shutil.copytree(src, tmp_path / 'data' / TOWN / ROUTE / 'measurements')
-    return tmp_path / 'data'
-
-
-@pytest.fixture
 def logs(log_capture):
     return log_capture(dataset_module)
 

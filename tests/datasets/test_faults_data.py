@@ -162,15 +162,6 @@ def test_make_synthetic_data_shows_routes_written(tmp_path):
 # 2. the loader checks that consecutive frames are one drive
 # --------------------------------------------------------------------------
 
-@pytest.fixture
-def meas_root(synthetic_route_base, tmp_path, monkeypatch):
-    """The base route's measurements only (10 frames: samples 1..5)."""
-    monkeypatch.setenv('SKGE_MM_CACHE_DIR', str(tmp_path / 'cache'))
-    src = synthetic_route_base / TOWN / ROUTE / 'measurements'
-    shutil.copytree(src, tmp_path / 'data' / TOWN / ROUTE / 'measurements')
-    return tmp_path / 'data'
-
-
 def shift(root, frames, **deltas):
     for frame in frames:
         path = root / TOWN / ROUTE / 'measurements' / f'{frame:04d}.json'
