@@ -16,7 +16,6 @@ import torch
 from mmengine.model import BaseModel
 from mmseg.registry import MODELS
 
-import skge_mm.agents.skge_agent as agent_module
 from skge_mm.agents import RoadOption, SKGEAgent
 from skge_mm.datasets.route_planner import GPS_SCALE
 
@@ -159,21 +158,6 @@ OUTPUT_CASES = {
     'red_light_nan': (dict(red_light=NAN), 'pred_red_light'),
     'stop_sign_inf': (dict(stop_sign=-INF), 'pred_stop_sign'),
 }
-
-
-@pytest.fixture
-def logs(log_capture):
-    return log_capture(agent_module)
-
-
-@pytest.fixture(scope='module')
-def reference(tmp_path_factory):
-    """Controls and controller state after two good ticks (no bad one)."""
-    agent = make_agent(tmp_path_factory.mktemp('reference'))
-    first = values(agent.run_step(good_input(), 0.05))
-    second = values(agent.run_step(good_input(), 0.15))
-    assert first[0] > 0.05 and first[1] > 0.2 and first[2] == 0.0
-    return first, second, controller_state(agent)
 
 
 def check_bad_tick(tmp_path, reference, logs, inject, kind, reason):

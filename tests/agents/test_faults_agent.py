@@ -17,7 +17,6 @@ import pytest
 from test_fault_injection_agent import (GOOD, check_bad_tick, good_input,
                                         make_agent, values)
 
-import skge_mm.agents.skge_agent as agent_module
 from skge_mm.agents import AgentSettings, RoadOption, load_agent_settings
 from skge_mm.datasets.route_planner import GPS_SCALE
 from skge_mm.testing import load_tool
@@ -130,21 +129,6 @@ def test_settings_validated_where_they_are_set_serve_agent(
     # --set values are read as JSON first: a good number passes the check
     with pytest.raises(ModelBuilt):
         serve_agent.main(base + ['--set', 'max_throttle=0.5', 'crop_size=8'])
-
-
-@pytest.fixture
-def logs(log_capture):
-    return log_capture(agent_module)
-
-
-@pytest.fixture(scope='module')
-def reference(tmp_path_factory):
-    """Controls and controller state after two good ticks (no bad one)."""
-    from test_fault_injection_agent import controller_state
-    agent = make_agent(tmp_path_factory.mktemp('reference'))
-    first = values(agent.run_step(good_input(), 0.05))
-    second = values(agent.run_step(good_input(), 0.15))
-    return first, second, controller_state(agent)
 
 
 def _replace(role, value):
