@@ -51,6 +51,9 @@ FRAME_TIMEOUT_S = 10.0
 IDLE_TIMEOUT_S = 600.0
 #: how often each connection looks at the stop flag and its idle time, s
 POLL_S = 0.1
+#: at close, bytes of an unread request still read (for at most LINGER_S)
+#: so that the peer gets our last reply, not a reset (see _close)
+LINGER_S, LINGER_BYTES = 1.0, 8 << 20
 #: most connections open at once (then the oldest without a hello is
 #: closed, or, when all have said hello, a new one is answered ``busy``)
 MAX_CONNECTIONS = 16
@@ -267,8 +270,7 @@ class AgentServer:
             state['open'] = False
             with self._conns_lock:
                 self._conns.pop(conn, None)
-            with contextlib.suppress(OSError):
-                conn.close()
+            _close(conn)
             self._log(f'{peer} disconnected')
 
     def _requests(self, conn: socket.socket, state: Dict) -> None:
@@ -516,3 +518,25 @@ class AgentServer:
                 self._log(f'destroy failed: {type(err).__name__}: {err}',
                           WARNING)
         self.agent, self.session, self._owner = None, None, None
+
+
+def _close(conn: socket.socket) -> None:
+    """Close a connection so that the peer reads our last reply.
+
+    Closing a socket with unread bytes (the rest of a refused 2 MiB frame)
+    makes the kernel send a reset, which drops the error reply from the
+    peer's receive buffer; so the write side is shut first and what the
+    peer still sends is read and discarded, for at most ``LINGER_S`` and
+    ``LINGER_BYTES``. A peer that has closed costs nothing.
+    """
+    with contextlib.suppress(OSError, ValueError):  # reset, or kill()ed
+        conn.shutdown(socket.SHUT_WR)
+        deadline, left = time.monotonic() + LINGER_S, LINGER_BYTES
+        while left > 0 and wire.wait_readable(
+                conn, max(0.0, deadline - time.monotonic())):
+            chunk = conn.recv(min(left, 1 << 16))
+            if not chunk:
+                break
+            left -= len(chunk)
+    with contextlib.suppress(OSError):
+        conn.close()
